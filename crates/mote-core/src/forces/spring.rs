@@ -1,0 +1,56 @@
+//! The spring and damper along it: force, potential and stiffness blocks.
+
+use crate::math::{Mat3, Real, Vec3, outer};
+use crate::scene::Link;
+
+/// A spring evaluated at one configuration.
+pub(crate) struct SpringEval {
+    /// Unit direction `u = d/|d|`, `d = x_a - x_b`.
+    pub u: Vec3,
+    /// Current length `|d|` [m].
+    pub len: Real,
+    /// Elastic force on `a` [N] (`-f` on `b`).
+    pub f_elastic: Vec3,
+}
+
+/// The spring between `xa` and `xb`, or `None` while the endpoints coincide (no direction,
+/// no force).
+#[inline(always)]
+pub(crate) fn eval(link: &Link, xa: &Vec3, xb: &Vec3) -> Option<SpringEval> {
+    let d = xa - xb;
+    let len = d.norm();
+    if len > 0.0 {
+        let u = d / len;
+        // -k (|d|/l - 1) u, written with (|d| - l) to keep the digits of a small strain.
+        let f_elastic = u * (-(link.k / link.l) * (len - link.l));
+        Some(SpringEval { u, len, f_elastic })
+    } else {
+        None
+    }
+}
+
+/// Damper force on `a` [N] along `u`: `-c (v_rel . u) u`.
+#[inline(always)]
+pub(crate) fn damper_force(link: &Link, u: &Vec3, v_rel: &Vec3) -> Vec3 {
+    u * (-link.c * v_rel.dot(u))
+}
+
+/// Potential energy [J]: `k/(2l) (|d| - l)^2`.
+#[inline(always)]
+pub(crate) fn potential(link: &Link, len: Real) -> Real {
+    let stretch = len - link.l;
+    0.5 * link.k / link.l * stretch * stretch
+}
+
+/// The spring's stiffness block `K = -df_a/dx_a` [N/m]:
+/// `(k/l) [u u^T + (1 - l/|d|) (I - u u^T)]`. With `project`, the transverse term is clamped
+/// at 0, which makes `K` positive semidefinite (a compressed spring is otherwise indefinite).
+#[inline(always)]
+pub(crate) fn stiffness(link: &Link, u: &Vec3, len: Real, project: bool) -> Mat3 {
+    let uu = outer(u);
+    let mut transverse = 1.0 - link.l / len;
+    if project && transverse < 0.0 {
+        transverse = 0.0;
+    }
+    (uu + (Mat3::identity() - uu) * transverse) * (link.k / link.l)
+}

@@ -1,0 +1,286 @@
+//! Explicit methods: each step evaluates forces a fixed number of times and does no solve.
+
+use crate::diagnostics::StepStats;
+use crate::error::StepError;
+use crate::forces;
+use crate::math::{Real, Vec3};
+use crate::scene::Scene;
+use crate::state::State;
+
+use super::{Integrator, check_finite, check_step, force_failure, next_stamp};
+
+/// Buffers shared by the explicit methods, sized for one scene.
+#[derive(Debug, Clone, Default)]
+struct Buffers {
+    revision: u64,
+    f: Vec<Vec3>,
+}
+
+impl Buffers {
+    fn prepare(&mut self, scene: &Scene) -> bool {
+        if self.revision == scene.revision() {
+            return false;
+        }
+        self.revision = scene.revision();
+        self.f = vec![Vec3::zeros(); scene.particle_count()];
+        true
+    }
+}
+
+/// Forward (explicit) Euler: `x' = x + dt v`, `v' = v + dt f(x, v)/m`.
+///
+/// First order; its energy grows by about `1 + w^2 dt^2` per step on an oscillator of angular
+/// frequency `w`, so it is unstable on any undamped oscillation. Kept for teaching and
+/// comparison.
+#[derive(Debug, Clone, Default)]
+pub struct ForwardEuler {
+    buffers: Buffers,
+}
+
+impl ForwardEuler {
+    /// Forward Euler.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Integrator for ForwardEuler {
+    fn name(&self) -> &'static str {
+        "forward Euler"
+    }
+    fn is_implicit(&self) -> bool {
+        false
+    }
+    fn prepare(&mut self, scene: &Scene) {
+        self.buffers.prepare(scene);
+    }
+    fn step(
+        &mut self,
+        scene: &Scene,
+        state: &State,
+        out: &mut State,
+        dt: Real,
+    ) -> Result<StepStats, StepError> {
+        check_step(scene, state, dt)?;
+        self.prepare(scene);
+        out.advance_from(state, dt);
+        let f = &mut self.buffers.f;
+        let (x, v) = (state.positions(), state.velocities());
+        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(out.step(), e))?;
+        let (xo, vo) = out.parts_mut();
+        for i in 0..x.len() {
+            xo[i] = x[i] + v[i] * dt;
+            vo[i] = v[i] + f[i] * (dt * scene.inverse_masses()[i]);
+        }
+        check_finite(out)?;
+        Ok(StepStats::explicit(1))
+    }
+}
+
+/// Symplectic (semi-implicit) Euler: `v' = v + dt f(x, v)/m`, `x' = x + dt v'`.
+///
+/// First order, symplectic: the energy of an undamped oscillator stays bounded while
+/// `dt < 2/w`, and it blows up above. The cheapest stable explicit method.
+#[derive(Debug, Clone, Default)]
+pub struct SymplecticEuler {
+    buffers: Buffers,
+}
+
+impl SymplecticEuler {
+    /// Symplectic Euler.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Integrator for SymplecticEuler {
+    fn name(&self) -> &'static str {
+        "symplectic Euler"
+    }
+    fn is_implicit(&self) -> bool {
+        false
+    }
+    fn prepare(&mut self, scene: &Scene) {
+        self.buffers.prepare(scene);
+    }
+    fn step(
+        &mut self,
+        scene: &Scene,
+        state: &State,
+        out: &mut State,
+        dt: Real,
+    ) -> Result<StepStats, StepError> {
+        check_step(scene, state, dt)?;
+        self.prepare(scene);
+        out.advance_from(state, dt);
+        let f = &mut self.buffers.f;
+        let (x, v) = (state.positions(), state.velocities());
+        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(out.step(), e))?;
+        let (xo, vo) = out.parts_mut();
+        for i in 0..x.len() {
+            vo[i] = v[i] + f[i] * (dt * scene.inverse_masses()[i]);
+            xo[i] = x[i] + vo[i] * dt;
+        }
+        check_finite(out)?;
+        Ok(StepStats::explicit(1))
+    }
+}
+
+/// Velocity Verlet (leapfrog): `v+ = v + dt/2 a(x, v)`, `x' = x + dt v+`,
+/// `v' = v+ + dt/2 a(x', v+)`.
+///
+/// Second order and symplectic for position-dependent forces, with one force evaluation per
+/// step: the acceleration at the end of a step is kept for the start of the next, as long as
+/// the next step starts from the state this integrator wrote. Velocity-dependent forces
+/// (dampers, drag) are evaluated at the half-step velocity `v+`, which makes their
+/// contribution first order.
+#[derive(Debug, Clone, Default)]
+pub struct VelocityVerlet {
+    buffers: Buffers,
+    /// Stamp of the state whose acceleration `buffers.f` holds (as a force), 0 if none.
+    cached: u64,
+}
+
+impl VelocityVerlet {
+    /// Velocity Verlet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Integrator for VelocityVerlet {
+    fn name(&self) -> &'static str {
+        "velocity Verlet"
+    }
+    fn is_implicit(&self) -> bool {
+        false
+    }
+    fn prepare(&mut self, scene: &Scene) {
+        if self.buffers.prepare(scene) {
+            self.cached = 0;
+        }
+    }
+    fn step(
+        &mut self,
+        scene: &Scene,
+        state: &State,
+        out: &mut State,
+        dt: Real,
+    ) -> Result<StepStats, StepError> {
+        check_step(scene, state, dt)?;
+        self.prepare(scene);
+        let mut evaluations = 0;
+        let (x, v) = (state.positions(), state.velocities());
+        let f = &mut self.buffers.f;
+        let step = state.step() + 1;
+        if state.stamp == 0 || state.stamp != self.cached {
+            forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
+            evaluations += 1;
+        }
+        self.cached = 0;
+        out.advance_from(state, dt);
+        let w = scene.inverse_masses();
+        let half = 0.5 * dt;
+        {
+            let (xo, vo) = out.parts_mut();
+            for i in 0..x.len() {
+                vo[i] = v[i] + f[i] * (half * w[i]);
+                xo[i] = x[i] + vo[i] * dt;
+            }
+        }
+        let t = out.time();
+        {
+            let (xo, vo) = out.parts_mut();
+            forces::total(scene, t, xo, vo, f).map_err(|e| force_failure(step, e))?;
+            evaluations += 1;
+            for i in 0..x.len() {
+                vo[i] += f[i] * (half * w[i]);
+            }
+        }
+        check_finite(out)?;
+        out.stamp = next_stamp();
+        self.cached = out.stamp;
+        Ok(StepStats::explicit(evaluations))
+    }
+}
+
+/// The classical fourth-order Runge-Kutta method on `(x, v)`: four force evaluations per
+/// step, for accuracy comparisons. Not symplectic: on an undamped oscillator its energy
+/// decays slowly (as `dt^6` per period).
+#[derive(Debug, Clone, Default)]
+pub struct Rk4 {
+    buffers: Buffers,
+    xs: Vec<Vec3>,
+    vs: Vec<Vec3>,
+}
+
+impl Rk4 {
+    /// Classical Runge-Kutta.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Integrator for Rk4 {
+    fn name(&self) -> &'static str {
+        "RK4"
+    }
+    fn is_implicit(&self) -> bool {
+        false
+    }
+    fn prepare(&mut self, scene: &Scene) {
+        if self.buffers.prepare(scene) {
+            self.xs = vec![Vec3::zeros(); scene.particle_count()];
+            self.vs = vec![Vec3::zeros(); scene.particle_count()];
+        }
+    }
+    fn step(
+        &mut self,
+        scene: &Scene,
+        state: &State,
+        out: &mut State,
+        dt: Real,
+    ) -> Result<StepStats, StepError> {
+        check_step(scene, state, dt)?;
+        self.prepare(scene);
+        out.advance_from(state, dt);
+        let step = out.step();
+        let (x, v) = (state.positions(), state.velocities());
+        let w = scene.inverse_masses();
+        let (xs, vs, f) = (&mut self.xs, &mut self.vs, &mut self.buffers.f);
+        let (xo, vo) = out.parts_mut();
+        // Stage i evaluates the force at (xs, vs) = (x + c dt k_x, v + c dt k_v) of the
+        // previous stage; out accumulates sum b_i k_i, with k_x = vs and k_v = f/m.
+        xs.copy_from_slice(x);
+        vs.copy_from_slice(v);
+        for (stage, (c, b)) in [(0.0, 1.0), (0.5, 2.0), (0.5, 2.0), (1.0, 1.0)]
+            .into_iter()
+            .enumerate()
+        {
+            if stage > 0 {
+                for i in 0..x.len() {
+                    xs[i] = x[i] + vs[i] * (c * dt);
+                    vs[i] = v[i] + f[i] * (c * dt * w[i]);
+                }
+            }
+            forces::total(scene, state.time() + c * dt, xs, vs, f)
+                .map_err(|e| force_failure(step, e))?;
+            for i in 0..x.len() {
+                if stage == 0 {
+                    xo[i] = vs[i];
+                    vo[i] = f[i] * w[i];
+                } else {
+                    xo[i] += vs[i] * b;
+                    vo[i] += f[i] * (b * w[i]);
+                }
+            }
+        }
+        let sixth = dt / 6.0;
+        for i in 0..x.len() {
+            xo[i] = x[i] + xo[i] * sixth;
+            vo[i] = v[i] + vo[i] * sixth;
+        }
+        check_finite(out)?;
+        Ok(StepStats::explicit(4))
+    }
+}

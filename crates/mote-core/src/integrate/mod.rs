@@ -1,0 +1,101 @@
+//! Time integrators: explicit methods (no Jacobian, no linear solve) and implicit methods
+//! (Newton on the incremental potential, faer's sparse Cholesky).
+//!
+//! Every integrator is fixed-step and implements [`Integrator`]: it is prepared once for a
+//! scene (buffers, and for implicit methods the sparsity pattern and symbolic factorisation)
+//! and then maps a state to the next, returning the [`StepStats`] of the work done.
+
+mod explicit;
+mod implicit;
+mod newton;
+
+pub use explicit::{ForwardEuler, Rk4, SymplecticEuler, VelocityVerlet};
+pub use implicit::{BackwardEuler, ImplicitMidpoint};
+pub use newton::{Hessian, LinearSolver, NewtonOptions};
+
+use std::fmt;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::diagnostics::StepStats;
+use crate::error::StepError;
+use crate::math::Real;
+use crate::scene::Scene;
+use crate::state::State;
+
+/// A fixed-step time integrator.
+///
+/// ```
+/// use mote::{Integrator, Particle, Scene, SymplecticEuler, Vec3};
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let mut scene = Scene::new();
+/// scene.set_gravity(Vec3::new(0.0, -9.8, 0.0))?;
+/// scene.add_particle(Particle::new(Vec3::zeros()))?;
+/// let (mut state, mut next) = (scene.initial_state(), scene.initial_state());
+/// let mut method = SymplecticEuler::new();
+/// let stats = method.step(&scene, &state, &mut next, 0.01)?;
+/// std::mem::swap(&mut state, &mut next);
+/// assert_eq!(stats.force_evaluations, 1);
+/// assert!(state.velocities()[0].y < 0.0);
+/// # Ok(()) }
+/// ```
+pub trait Integrator: Send + fmt::Debug {
+    /// The method's name, as in the physics literature (`"backward Euler"`).
+    fn name(&self) -> &'static str;
+
+    /// Whether the method solves a (non)linear system each step.
+    fn is_implicit(&self) -> bool;
+
+    /// Builds the buffers (and, for implicit methods, the sparsity pattern and symbolic
+    /// factorisation) for `scene`. `step` calls it when the scene changed since the last
+    /// preparation; calling it ahead keeps that cost out of the first step.
+    fn prepare(&mut self, scene: &Scene);
+
+    /// Advances `state` by `dt` [s] into `out` (whose previous contents are overwritten).
+    /// On error `out` holds no meaningful state; `state` is untouched.
+    fn step(
+        &mut self,
+        scene: &Scene,
+        state: &State,
+        out: &mut State,
+        dt: Real,
+    ) -> Result<StepStats, StepError>;
+}
+
+/// Checks the arguments of a step.
+pub(crate) fn check_step(scene: &Scene, state: &State, dt: Real) -> Result<(), StepError> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(StepError::InvalidTimeStep { dt });
+    }
+    scene.check_state(state)
+}
+
+/// Fails with [`StepError::Diverged`] if `out` has a non-finite value.
+pub(crate) fn check_finite(out: &State) -> Result<(), StepError> {
+    match out.first_non_finite() {
+        Some((particle, quantity)) => Err(StepError::Diverged {
+            step: out.step(),
+            particle,
+            quantity,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The [`StepError`] for a failed user force in step `step`.
+pub(crate) fn force_failure(
+    step: u64,
+    (force, source): crate::forces::UserForceFailure,
+) -> StepError {
+    StepError::Force {
+        step,
+        force,
+        source,
+    }
+}
+
+static NEXT_STAMP: AtomicU64 = AtomicU64::new(1);
+
+/// A fresh non-zero stamp for a state an integrator wrote (see [`State`]).
+pub(crate) fn next_stamp() -> u64 {
+    NEXT_STAMP.fetch_add(1, Ordering::Relaxed)
+}

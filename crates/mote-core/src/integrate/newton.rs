@@ -1,0 +1,696 @@
+//! Newton's method for one implicit step, shared by backward Euler and implicit midpoint.
+//!
+//! Both methods reduce to one problem: given `(x, v)`, a step `h` and a time `t`, find the
+//! velocity `w` with
+//!
+//! `r(w) = M (w - v) - h f(x + h w, w) = 0`.
+//!
+//! Backward Euler takes `h = dt` and `v' = w`; implicit midpoint takes `h = dt/2`, `w` the
+//! midpoint velocity, `v' = 2w - v` (both then move `x' = x + dt w`). `r` is the gradient of
+//! the incremental potential
+//!
+//! `E(w) = 1/2 (w - v)^T M (w - v) + U(x + h w) - h m g . w + h D(w)`,
+//!
+//! with `U` the spring energy and `D` the dissipation of drag and dampers (damper directions
+//! lagged at the current iterate, user forces linearised there), so the step is found by
+//! minimising `E`: Newton directions from `H dw = -r`, `H = M - h df/dv - h^2 df/dx`, and a
+//! backtracking (Armijo) line search on `E`.
+
+use std::time::Instant;
+
+use crate::diagnostics::StepStats;
+use crate::error::{Quantity, StepError};
+use crate::forces::{self, Coupling, Jacobian, JacobianBlock, spring};
+use crate::linsolve::{BlockMatrix, Cholesky, ConjugateGradient, NONE};
+use crate::math::{EPS, Mat3, Real, Vec3, outer};
+use crate::scene::Scene;
+
+/// How the Newton matrix treats compressed springs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Hessian {
+    /// The exact spring stiffness first; if the matrix is then indefinite (Cholesky fails),
+    /// the projected one for that iteration (counted in
+    /// [`StepStats::projection_fallbacks`]).
+    #[default]
+    ExactWithFallback,
+    /// Always project each spring block to positive semidefinite (clamp `1 - l/|d|` at 0):
+    /// the matrix is always positive definite and the iteration is quasi-Newton.
+    Projected,
+}
+
+/// The linear solver for Newton's correction.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum LinearSolver {
+    /// faer's sparse Cholesky (`LL^T`), symbolic factorisation reused across steps.
+    #[default]
+    Cholesky,
+    /// faer's conjugate gradients with a 3x3 block-Jacobi preconditioner.
+    ConjugateGradient {
+        /// Relative residual at which CG stops.
+        tolerance: Real,
+        /// Iteration cap per solve.
+        max_iterations: usize,
+    },
+}
+
+
+/// Options of the Newton iteration in an implicit step.
+///
+/// **Stopping rule.** The residual is measured per free particle in velocity units,
+/// `|r_i| / m_i` [m/s] (the correction Newton still has to make), and the iteration stops when
+/// for every free particle
+///
+/// `|r_i|/m_i <= tolerance * R0 + absolute_tolerance + 64 eps s_i/m_i`,
+///
+/// where `R0` is the largest initial `|r_i|/m_i` and `s_i` is the sum of the magnitudes of the
+/// terms that make up `r_i` (`m |w - v|`, and `h` times gravity, drag, each spring's `k/l (|d| +
+/// l)` and damper terms): the last term is the round-off level of `r_i`, below which no
+/// iteration can go (a stiff chain hanging at rest starts there), and 64 allows a few ulps of
+/// error in each of its terms. It also stops when the correction is at round-off relative to
+/// `w`.
+///
+/// ```
+/// use mote::{BackwardEuler, NewtonOptions};
+/// let exact = BackwardEuler::new(NewtonOptions { tolerance: 1e-10, ..Default::default() });
+/// let baraff_witkin = BackwardEuler::new(NewtonOptions::linearized());
+/// # let _ = (exact, baraff_witkin);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonOptions {
+    /// Relative tolerance on the residual (default 1e-8).
+    pub tolerance: Real,
+    /// Absolute tolerance on the residual [m/s] (default 0).
+    pub absolute_tolerance: Real,
+    /// Iteration cap per step (default 50).
+    pub max_iterations: usize,
+    /// Backtracking line search on the incremental potential (default on).
+    pub line_search: bool,
+    /// Treatment of compressed springs in the Newton matrix.
+    pub hessian: Hessian,
+    /// The linear solver (default sparse Cholesky).
+    pub linear_solver: LinearSolver,
+    /// Accept a step whose Newton iteration did not converge (then
+    /// [`StepStats::converged`] is false) instead of failing with
+    /// [`StepError::NewtonDidNotConverge`].
+    pub accept_unconverged: bool,
+}
+
+impl Default for NewtonOptions {
+    fn default() -> Self {
+        NewtonOptions {
+            tolerance: 1e-8,
+            absolute_tolerance: 0.0,
+            max_iterations: 50,
+            line_search: true,
+            hessian: Hessian::ExactWithFallback,
+            linear_solver: LinearSolver::Cholesky,
+            accept_unconverged: false,
+        }
+    }
+}
+
+impl NewtonOptions {
+    /// One Newton iteration per step, full step, always accepted: the linearised backward
+    /// Euler of Baraff and Witkin (1998).
+    pub fn linearized() -> Self {
+        NewtonOptions {
+            max_iterations: 1,
+            line_search: false,
+            accept_unconverged: true,
+            ..Default::default()
+        }
+    }
+}
+
+/// Round-off allowance of the stopping rule, in units of `eps` times the size of the terms.
+const ROUNDOFF_ULPS: Real = 64.0;
+/// Armijo's sufficient-decrease constant.
+const ARMIJO: Real = 1e-4;
+/// Step-length halvings before the line search gives up and takes the last trial.
+const MAX_BACKTRACKS: usize = 30;
+
+/// The merit function's parts at one iterate, kept to compare with the next trial.
+#[derive(Debug, Clone, Copy, Default)]
+struct Merit {
+    /// Kinetic-like term, spring energy and external work: the exact part of `E`.
+    exact: Real,
+    /// Damper dissipation with the directions of this iterate.
+    damping_own: Real,
+    /// Damper dissipation with the lagged directions (of the previous iterate).
+    damping_lagged: Real,
+    /// Sum of magnitudes, for the round-off slack of a comparison.
+    magnitude: Real,
+}
+
+/// Newton's workspace for one scene: block pattern, factorisation, buffers.
+#[derive(Debug)]
+pub(crate) struct NewtonSolver {
+    revision: u64,
+    options: NewtonOptions,
+    blocks: BlockMatrix,
+    cholesky: Option<Cholesky>,
+    cg: Option<ConjugateGradient>,
+    has_dampers: bool,
+    // Per particle.
+    w: Vec<Vec3>,
+    w_trial: Vec<Vec3>,
+    y: Vec<Vec3>,
+    f: Vec<Vec3>,
+    f_trial: Vec<Vec3>,
+    f_user: Vec<Vec3>,
+    f_user_trial: Vec<Vec3>,
+    scale: Vec<Real>,
+    // Per spring (only with dampers): directions at the current iterate and the trial.
+    u: Vec<Vec3>,
+    u_trial: Vec<Vec3>,
+    // Per free unknown.
+    rhs: Vec<Real>,
+    // User-force Jacobians.
+    jacobian: Vec<JacobianBlock>,
+    fd_y: Vec<Vec3>,
+    fd_w: Vec<Vec3>,
+    fd_f0: Vec<Vec3>,
+    fd_f1: Vec<Vec3>,
+}
+
+/// What a solve produced: `w` is in [`NewtonSolver::velocity`].
+pub(crate) struct Solve {
+    pub stats: StepStats,
+}
+
+impl NewtonSolver {
+    pub fn new(scene: &Scene, options: NewtonOptions) -> Self {
+        let blocks = BlockMatrix::new(scene);
+        let n = scene.particle_count();
+        let direct = !blocks.is_block_diagonal();
+        let (cholesky, cg) = match options.linear_solver {
+            _ if !direct => (None, None),
+            LinearSolver::Cholesky => (Some(Cholesky::new(&blocks)), None),
+            LinearSolver::ConjugateGradient { .. } => (None, Some(ConjugateGradient::new(&blocks))),
+        };
+        let has_dampers = scene.has_dampers();
+        let springs = if has_dampers { scene.spring_count() } else { 0 };
+        let users = scene.force_count() > 0;
+        let per_user = |len| {
+            if users {
+                vec![Vec3::zeros(); len]
+            } else {
+                Vec::new()
+            }
+        };
+        NewtonSolver {
+            revision: scene.revision(),
+            options,
+            rhs: vec![0.0; 3 * blocks.block_count()],
+            blocks,
+            cholesky,
+            cg,
+            has_dampers,
+            w: vec![Vec3::zeros(); n],
+            w_trial: vec![Vec3::zeros(); n],
+            y: vec![Vec3::zeros(); n],
+            f: vec![Vec3::zeros(); n],
+            f_trial: vec![Vec3::zeros(); n],
+            f_user: per_user(n),
+            f_user_trial: per_user(n),
+            scale: vec![0.0; n],
+            u: vec![Vec3::zeros(); springs],
+            u_trial: vec![Vec3::zeros(); springs],
+            jacobian: Vec::new(),
+            fd_y: per_user(n),
+            fd_w: per_user(n),
+            fd_f0: per_user(n),
+            fd_f1: per_user(n),
+        }
+    }
+
+    /// Whether this workspace was built for `scene` as it is now.
+    pub fn fits(&self, scene: &Scene) -> bool {
+        self.revision == scene.revision()
+    }
+
+    /// Lets the options change without rebuilding the pattern when the solver kind stays.
+    pub fn options_match(&self, options: &NewtonOptions) -> bool {
+        std::mem::discriminant(&self.options.linear_solver)
+            == std::mem::discriminant(&options.linear_solver)
+    }
+
+    pub fn set_options(&mut self, options: NewtonOptions) {
+        self.options = options;
+    }
+
+    /// The solution velocity `w` of the last solve.
+    pub fn velocity(&self) -> &[Vec3] {
+        &self.w
+    }
+
+    /// Solves `M (w - v) = h f(x + h w, w)` at time `t` for `w`.
+    pub fn solve(
+        &mut self,
+        scene: &Scene,
+        x: &[Vec3],
+        v: &[Vec3],
+        h: Real,
+        t: Real,
+        step: u64,
+    ) -> Result<Solve, StepError> {
+        let mut stats = StepStats {
+            steps: 1,
+            ..Default::default()
+        };
+        let opts = self.options;
+        self.w.copy_from_slice(v);
+        let mut merit = self.evaluate(scene, x, v, h, t, step, false)?;
+        stats.force_evaluations += 1;
+        self.accept_trial();
+        let r0 = self.residual_norm(scene, v, h);
+        let threshold = opts.tolerance * r0 + opts.absolute_tolerance;
+        let mut converged = self.converged(scene, v, h, threshold);
+        while !converged && (stats.newton_iterations as usize) < opts.max_iterations {
+            stats.newton_iterations += 1;
+            self.direction(scene, v, h, t, step, &mut stats)?;
+            // Directional derivative of E along the correction: r . dw.
+            let slope = self.slope(scene, v, h);
+            let mut alpha = 1.0;
+            let mut backtracks = 0;
+            loop {
+                for (k, &p) in self.blocks.free_particles.iter().enumerate() {
+                    let d = Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]);
+                    self.w_trial[p] = self.w[p] + d * alpha;
+                }
+                let trial = self.evaluate(scene, x, v, h, t, step, true);
+                stats.force_evaluations += 1;
+                let search = opts.line_search && slope < 0.0 && backtracks < MAX_BACKTRACKS;
+                match trial {
+                    Ok(trial) => {
+                        let decrease = trial.exact - merit.exact + trial.damping_lagged
+                            - merit.damping_own
+                            - self.user_work(h);
+                        let slack = ROUNDOFF_ULPS * EPS * (merit.magnitude + trial.magnitude);
+                        if !search || decrease <= ARMIJO * alpha * slope + slack {
+                            merit = trial;
+                            break;
+                        }
+                    }
+                    Err(e) if !search => return Err(e),
+                    Err(_) => {}
+                }
+                alpha *= 0.5;
+                backtracks += 1;
+                stats.line_search_backtracks += 1;
+            }
+            let stalled = alpha * self.correction_norm() <= ROUNDOFF_ULPS * EPS * max_norm(&self.w);
+            self.accept_trial();
+            converged = self.converged(scene, v, h, threshold) || stalled;
+        }
+        stats.residual = self.residual_norm(scene, v, h);
+        stats.converged = converged;
+        if !converged && !opts.accept_unconverged {
+            return Err(StepError::NewtonDidNotConverge {
+                step,
+                iterations: stats.newton_iterations as usize,
+                residual: stats.residual,
+            });
+        }
+        Ok(Solve { stats })
+    }
+
+    /// Makes the last trial the current iterate.
+    fn accept_trial(&mut self) {
+        std::mem::swap(&mut self.w, &mut self.w_trial);
+        std::mem::swap(&mut self.f, &mut self.f_trial);
+        std::mem::swap(&mut self.u, &mut self.u_trial);
+        std::mem::swap(&mut self.f_user, &mut self.f_user_trial);
+    }
+
+    /// `h f_user(w_k) . (w_trial - w_k)`: the work of the linearised user forces.
+    fn user_work(&self, h: Real) -> Real {
+        self.f_user
+            .iter()
+            .zip(self.w_trial.iter().zip(&self.w))
+            .map(|(f, (wt, w))| f.dot(&(wt - w)))
+            .sum::<Real>()
+            * h
+    }
+
+    /// Evaluates forces, merit and round-off scale at `w_trial` (all of `w` at the first
+    /// call, when `lagged` is false and there is no previous iterate).
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate(
+        &mut self,
+        scene: &Scene,
+        x: &[Vec3],
+        v: &[Vec3],
+        h: Real,
+        t: Real,
+        step: u64,
+        lagged: bool,
+    ) -> Result<Merit, StepError> {
+        if !lagged {
+            self.w_trial.copy_from_slice(&self.w);
+        }
+        let (w, y, f) = (&self.w_trial, &mut self.y, &mut self.f_trial);
+        let m = scene.masses();
+        let inv = scene.inverse_masses();
+        let g = scene.gravity();
+        let drag = scene.drag();
+        let mut merit = Merit::default();
+        let mut exact = 0.0;
+        let mut magnitude = 0.0;
+        for i in 0..x.len() {
+            y[i] = x[i] + w[i] * h;
+        }
+        forces::set_external(scene, w, f);
+        for i in 0..x.len() {
+            if inv[i] > 0.0 {
+                let dw = w[i] - v[i];
+                let kinetic = 0.5 * m[i] * dw.norm_squared();
+                let external = h * (-m[i] * g.dot(&w[i]) + 0.5 * drag * w[i].norm_squared());
+                exact += kinetic + external;
+                magnitude += kinetic + external.abs();
+                self.scale[i] = m[i] * dw.norm() + h * (m[i] * g.norm() + drag * w[i].norm());
+            } else {
+                self.scale[i] = 0.0;
+            }
+        }
+        let mut damping_own = 0.0;
+        let mut damping_lagged = 0.0;
+        for (s, link) in scene.links().iter().enumerate() {
+            let (a, b) = (link.a, link.b);
+            let Some(e) = spring::eval(link, &y[a], &y[b]) else {
+                if self.has_dampers {
+                    self.u_trial[s] = Vec3::zeros();
+                }
+                continue;
+            };
+            let potential = spring::potential(link, e.len);
+            exact += potential;
+            magnitude += potential;
+            let mut fa = e.f_elastic;
+            let mut size = link.k / link.l * (e.len + link.l);
+            if self.has_dampers {
+                self.u_trial[s] = e.u;
+                if link.c > 0.0 {
+                    let w_rel = w[a] - w[b];
+                    let along = w_rel.dot(&e.u);
+                    fa += e.u * (-link.c * along);
+                    size += link.c * along.abs();
+                    damping_own += 0.5 * h * link.c * along * along;
+                    if lagged {
+                        let along_lagged = w_rel.dot(&self.u[s]);
+                        damping_lagged += 0.5 * h * link.c * along_lagged * along_lagged;
+                    }
+                }
+            }
+            f[a] += fa;
+            f[b] -= fa;
+            self.scale[a] += h * size;
+            self.scale[b] += h * size;
+        }
+        if scene.force_count() > 0 {
+            let fu = &mut self.f_user_trial;
+            fu.fill(Vec3::zeros());
+            forces::add_user(scene, t, y, w, fu).map_err(|e| super::force_failure(step, e))?;
+            for i in 0..x.len() {
+                f[i] += fu[i];
+                self.scale[i] += h * fu[i].norm();
+            }
+        }
+        if let Some(i) = f.iter().position(|fi| !fi.iter().all(|c| c.is_finite())) {
+            return Err(StepError::Diverged {
+                step,
+                particle: i,
+                quantity: Quantity::Force,
+            });
+        }
+        merit.exact = exact;
+        merit.damping_own = damping_own;
+        merit.damping_lagged = if lagged { damping_lagged } else { damping_own };
+        merit.magnitude = magnitude + damping_own + damping_lagged;
+        if !merit.exact.is_finite() || !merit.damping_lagged.is_finite() {
+            return Err(StepError::Diverged {
+                step,
+                particle: 0,
+                quantity: Quantity::Position,
+            });
+        }
+        Ok(merit)
+    }
+
+    /// Residual `r_i = m_i (w_i - v_i) - h f_i` of free particle `i` at the current iterate.
+    #[inline]
+    fn residual(&self, scene: &Scene, v: &[Vec3], h: Real, i: usize) -> Vec3 {
+        (self.w[i] - v[i]) * scene.masses()[i] - self.f[i] * h
+    }
+
+    /// `max_i |r_i| / m_i` over free particles [m/s].
+    fn residual_norm(&self, scene: &Scene, v: &[Vec3], h: Real) -> Real {
+        self.blocks
+            .free_particles
+            .iter()
+            .map(|&i| self.residual(scene, v, h, i).norm() / scene.masses()[i])
+            .fold(0.0, Real::max)
+    }
+
+    /// The stopping rule (see [`NewtonOptions`]).
+    fn converged(&self, scene: &Scene, v: &[Vec3], h: Real, threshold: Real) -> bool {
+        self.blocks.free_particles.iter().all(|&i| {
+            let m = scene.masses()[i];
+            self.residual(scene, v, h, i).norm()
+                <= threshold * m + ROUNDOFF_ULPS * EPS * self.scale[i]
+        })
+    }
+
+    /// `r . dw` with `dw` in `rhs`: the directional derivative of the merit along `dw`.
+    fn slope(&self, scene: &Scene, v: &[Vec3], h: Real) -> Real {
+        self.blocks
+            .free_particles
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| {
+                let d = Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]);
+                self.residual(scene, v, h, i).dot(&d)
+            })
+            .sum()
+    }
+
+    /// Newton's correction `dw = -H^-1 r` at the current iterate, into `rhs`.
+    fn direction(
+        &mut self,
+        scene: &Scene,
+        v: &[Vec3],
+        h: Real,
+        t: Real,
+        step: u64,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        if scene.force_count() > 0 {
+            self.user_jacobian(scene, t, step)?;
+        }
+        let mut project = self.options.hessian == Hessian::Projected;
+        loop {
+            let started = Instant::now();
+            self.assemble(scene, h, project);
+            stats.jacobian_assemblies += 1;
+            stats.assembly_time += started.elapsed();
+            for (k, &i) in self.blocks.free_particles.iter().enumerate() {
+                let r = self.residual(scene, v, h, i);
+                self.rhs[3 * k..3 * k + 3].copy_from_slice(&[-r.x, -r.y, -r.z]);
+            }
+            let solved = self.solve_linear(stats);
+            if solved {
+                return Ok(());
+            }
+            if project {
+                return Err(StepError::NewtonDidNotConverge {
+                    step,
+                    iterations: stats.newton_iterations as usize,
+                    residual: self.residual_norm(scene, v, h),
+                });
+            }
+            project = true;
+            stats.projection_fallbacks += 1;
+        }
+    }
+
+    /// Solves `H dw = rhs` in place; false if `H` is not positive definite.
+    fn solve_linear(&mut self, stats: &mut StepStats) -> bool {
+        if let Some(cholesky) = &mut self.cholesky {
+            let started = Instant::now();
+            let factored = cholesky.factorize(&self.blocks).is_ok();
+            stats.factorization_time += started.elapsed();
+            if !factored {
+                return false;
+            }
+            stats.factorizations += 1;
+            let started = Instant::now();
+            cholesky.solve_in_place(&mut self.rhs);
+            stats.solve_time += started.elapsed();
+            true
+        } else if let Some(cg) = &mut self.cg {
+            let LinearSolver::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            } = self.options.linear_solver
+            else {
+                unreachable!("a CG workspace exists only for the CG solver")
+            };
+            let started = Instant::now();
+            let result = cg.solve_in_place(&self.blocks, &mut self.rhs, tolerance, max_iterations);
+            stats.solve_time += started.elapsed();
+            match result {
+                Ok(iterations) => {
+                    stats.linear_iterations += iterations as u64;
+                    true
+                }
+                Err(_) => false,
+            }
+        } else {
+            // Block-diagonal system: one 3x3 solve per free particle, no sparse machinery.
+            let started = Instant::now();
+            for (k, d) in self.blocks.diag.iter().enumerate() {
+                let Some(llt) = d.cholesky() else {
+                    return false;
+                };
+                let b = Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]);
+                self.rhs[3 * k..3 * k + 3].copy_from_slice(llt.solve(&b).as_slice());
+            }
+            stats.solve_time += started.elapsed();
+            true
+        }
+    }
+
+    /// Fills the blocks of `H = M - h df/dv - h^2 df/dx` at the current iterate (positions in
+    /// `y`, velocities in `w`), with the user-force blocks of the last [`Self::user_jacobian`].
+    fn assemble(&mut self, scene: &Scene, h: Real, project: bool) {
+        let blocks = &mut self.blocks;
+        let y = &self.y;
+        let drag = scene.drag();
+        for (d, &i) in blocks.diag.iter_mut().zip(&blocks.free_particles) {
+            *d = Mat3::identity() * (scene.masses()[i] + h * drag);
+        }
+        blocks.off.fill(Mat3::zeros());
+        let h2 = h * h;
+        for (link, &sb) in scene.links().iter().zip(&blocks.spring_block) {
+            let (a, b) = (link.a, link.b);
+            let Some(e) = spring::eval(link, &y[a], &y[b]) else {
+                continue;
+            };
+            let mut block = spring::stiffness(link, &e.u, e.len, project) * h2;
+            if link.c > 0.0 {
+                // Damper: -df/dv = c u u^T. Its position derivative is left out (quasi-Newton).
+                block += outer(&e.u) * (h * link.c);
+            }
+            for p in [a, b] {
+                let fp = blocks.free_index[p];
+                if fp != NONE {
+                    blocks.diag[fp] += block;
+                }
+            }
+            if sb != NONE {
+                blocks.off[sb] -= block;
+            }
+        }
+        for jb in &self.jacobian {
+            let (fi, fj) = (blocks.free_index[jb.i], blocks.free_index[jb.j]);
+            if fi == NONE || fj == NONE {
+                continue;
+            }
+            let x = -(jb.dfdx * h2 + jb.dfdv * h);
+            if fi == fj {
+                blocks.diag[fi] += (x + x.transpose()) * 0.5;
+            } else if let Some((b, transposed)) = blocks.pair(fi, fj) {
+                blocks.off[b] += if transposed { x.transpose() } else { x } * 0.5;
+            }
+        }
+    }
+
+    /// The user forces' Jacobian blocks at the current iterate, analytic where a force has
+    /// one, forward differences otherwise.
+    fn user_jacobian(&mut self, scene: &Scene, t: Real, step: u64) -> Result<(), StepError> {
+        self.jacobian.clear();
+        let fail = |e| super::force_failure(step, e);
+        for (index, force) in scene.forces().iter().enumerate() {
+            let mut sink = Jacobian {
+                blocks: &mut self.jacobian,
+            };
+            match force.add_jacobian(t, &self.y, &self.w, &mut sink) {
+                Some(result) => result.map_err(|e| fail((index, e)))?,
+                None => {
+                    let coupling = force.coupling();
+                    let eval = |y: &[Vec3], w: &[Vec3], out: &mut Vec<Vec3>| {
+                        out.fill(Vec3::zeros());
+                        force.add_forces(t, y, w, out).map_err(|e| fail((index, e)))
+                    };
+                    eval(&self.y, &self.w, &mut self.fd_f0)?;
+                    let delta = |c: &Vec3| EPS.sqrt() * c.amax().max(1.0);
+                    let groups: Vec<Vec<usize>> = match &coupling {
+                        // Independent particles: perturb all of them at once.
+                        Coupling::PerParticle => vec![(0..self.y.len()).collect()],
+                        Coupling::Dense(list) => list.iter().map(|&p| vec![p]).collect(),
+                    };
+                    let targets: Vec<usize> = match &coupling {
+                        Coupling::PerParticle => Vec::new(),
+                        Coupling::Dense(list) => list.clone(),
+                    };
+                    for group in &groups {
+                        for wrt_velocity in [false, true] {
+                            for q in 0..3 {
+                                self.fd_y.copy_from_slice(&self.y);
+                                self.fd_w.copy_from_slice(&self.w);
+                                for &p in group {
+                                    if wrt_velocity {
+                                        self.fd_w[p][q] += delta(&self.w[p]);
+                                    } else {
+                                        self.fd_y[p][q] += delta(&self.y[p]);
+                                    }
+                                }
+                                eval(&self.fd_y, &self.fd_w, &mut self.fd_f1)?;
+                                let mut column = |i: usize, p: usize| {
+                                    let step = if wrt_velocity {
+                                        delta(&self.w[p])
+                                    } else {
+                                        delta(&self.y[p])
+                                    };
+                                    let col = (self.fd_f1[i] - self.fd_f0[i]) / step;
+                                    let mut block = Mat3::zeros();
+                                    block.set_column(q, &col);
+                                    let (dfdx, dfdv) = if wrt_velocity {
+                                        (Mat3::zeros(), block)
+                                    } else {
+                                        (block, Mat3::zeros())
+                                    };
+                                    self.jacobian.push(JacobianBlock {
+                                        i,
+                                        j: p,
+                                        dfdx,
+                                        dfdv,
+                                    });
+                                };
+                                if targets.is_empty() {
+                                    for &p in group {
+                                        column(p, p);
+                                    }
+                                } else {
+                                    for &i in &targets {
+                                        column(i, group[0]);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Largest component of the correction in `rhs`.
+    fn correction_norm(&self) -> Real {
+        self.rhs.iter().fold(0.0, |m, c| m.max(c.abs()))
+    }
+}
+
+fn max_norm(w: &[Vec3]) -> Real {
+    w.iter().fold(0.0, |m, wi| m.max(wi.amax()))
+}

@@ -1,0 +1,28 @@
+//! The mote particle-system engine: scenes of particles, gravity, drag, springs and dampers;
+//! explicit and implicit integrators; energy, momentum and work counters for every step.
+//!
+//! Users normally depend on the `mote` crate, which re-exports this one.
+
+#![warn(missing_docs)]
+
+pub mod diagnostics;
+pub mod error;
+pub mod forces;
+pub mod integrate;
+pub(crate) mod linsolve;
+pub mod math;
+pub mod scene;
+pub mod simulation;
+pub mod state;
+
+pub use diagnostics::{Energy, StepStats};
+pub use error::{ForceError, Quantity, SceneError, StepError};
+pub use forces::{Coupling, Force, Jacobian};
+pub use integrate::{
+    BackwardEuler, ForwardEuler, Hessian, ImplicitMidpoint, Integrator, LinearSolver,
+    NewtonOptions, Rk4, SymplecticEuler, VelocityVerlet,
+};
+pub use math::{Mat3, Real, Vec3};
+pub use scene::{Particle, Scene, Spring};
+pub use simulation::Simulation;
+pub use state::State;

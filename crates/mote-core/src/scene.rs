@@ -1,0 +1,440 @@
+//! The static description of a particle system: particles, masses, springs, forces.
+//!
+//! A [`Scene`] is built once (every addition is validated, and a refused addition leaves the
+//! scene as it was) and is read-only while it is stepped.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::error::{Quantity, SceneError};
+use crate::forces::{Coupling, Force};
+use crate::math::{Real, Vec3};
+use crate::state::State;
+
+/// One particle to add to a scene.
+///
+/// ```
+/// use mote::{Particle, Vec3};
+/// let p = Particle::new(Vec3::new(0.0, 1.0, 0.0)).with_mass(0.5).with_velocity(Vec3::x());
+/// let anchor = Particle::new(Vec3::zeros()).pinned();
+/// # let _ = (p, anchor);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Particle {
+    /// Initial position [m].
+    pub position: Vec3,
+    /// Initial velocity [m/s]. A pinned particle keeps this velocity for ever.
+    pub velocity: Vec3,
+    /// Mass [kg], finite and > 0 (default 1). Used for gravity and diagnostics even when pinned.
+    pub mass: Real,
+    /// A pinned particle has inverse mass 0: forces do not move it.
+    pub pinned: bool,
+}
+
+impl Particle {
+    /// A free particle of mass 1 kg at rest at `position` [m].
+    pub fn new(position: Vec3) -> Self {
+        Particle {
+            position,
+            velocity: Vec3::zeros(),
+            mass: 1.0,
+            pinned: false,
+        }
+    }
+
+    /// Sets the initial velocity [m/s].
+    pub fn with_velocity(mut self, velocity: Vec3) -> Self {
+        self.velocity = velocity;
+        self
+    }
+
+    /// Sets the mass [kg].
+    pub fn with_mass(mut self, mass: Real) -> Self {
+        self.mass = mass;
+        self
+    }
+
+    /// Pins the particle (inverse mass 0).
+    pub fn pinned(mut self) -> Self {
+        self.pinned = true;
+        self
+    }
+}
+
+/// A spring (and optional damper) between particles `a` and `b`.
+///
+/// Force on `a`, with `d = x_a - x_b`, `u = d/|d|`, `v_rel = v_a - v_b`:
+/// `f_a = -k (|d|/l - 1) u - c (v_rel . u) u`, and `f_b = -f_a`.
+/// `k` is per unit strain [N] (the Hooke constant is `k/l` [N/m]); its potential energy is
+/// `k/(2l) (|d| - l)^2`. While the endpoints coincide (`|d| = 0`) the direction is undefined
+/// and the spring exerts no force.
+///
+/// ```
+/// use mote::Spring;
+/// let s = Spring::new(0, 1, 1e3).with_damping(0.1).with_rest_length(0.5);
+/// # let _ = s;
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spring {
+    /// First endpoint (particle index).
+    pub a: usize,
+    /// Second endpoint (particle index).
+    pub b: usize,
+    /// Stiffness `k` [N per unit strain], finite and >= 0.
+    pub stiffness: Real,
+    /// Damping `c` [N s/m] along the spring, finite and >= 0 (0: no damper).
+    pub damping: Real,
+    /// Rest length `l` [m] > 0; `None` means the distance between the endpoints when added.
+    pub rest_length: Option<Real>,
+}
+
+impl Spring {
+    /// An undamped spring of stiffness `k` [N per unit strain] between `a` and `b`, resting at
+    /// their current distance.
+    pub fn new(a: usize, b: usize, stiffness: Real) -> Self {
+        Spring {
+            a,
+            b,
+            stiffness,
+            damping: 0.0,
+            rest_length: None,
+        }
+    }
+
+    /// Sets the damping coefficient `c` [N s/m].
+    pub fn with_damping(mut self, damping: Real) -> Self {
+        self.damping = damping;
+        self
+    }
+
+    /// Sets the rest length `l` [m].
+    pub fn with_rest_length(mut self, rest_length: Real) -> Self {
+        self.rest_length = Some(rest_length);
+        self
+    }
+}
+
+/// A spring as stored in a scene: endpoints and resolved parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Link {
+    pub a: usize,
+    pub b: usize,
+    /// `k` [N per unit strain].
+    pub k: Real,
+    /// `l` [m].
+    pub l: Real,
+    /// `c` [N s/m].
+    pub c: Real,
+}
+
+static NEXT_REVISION: AtomicU64 = AtomicU64::new(1);
+
+fn next_revision() -> u64 {
+    NEXT_REVISION.fetch_add(1, Ordering::Relaxed)
+}
+
+/// The static description of a particle system.
+///
+/// ```
+/// use mote::{Particle, Scene, Spring, Vec3};
+/// # fn main() -> Result<(), mote::SceneError> {
+/// let mut scene = Scene::new();
+/// scene.set_gravity(Vec3::new(0.0, -9.8, 0.0))?;
+/// let anchor = scene.add_particle(Particle::new(Vec3::zeros()).pinned())?;
+/// let bob = scene.add_particle(Particle::new(Vec3::new(0.0, -1.0, 0.0)))?;
+/// scene.add_spring(Spring::new(anchor, bob, 100.0))?;
+/// assert_eq!((scene.particle_count(), scene.spring_count()), (2, 1));
+/// # Ok(()) }
+/// ```
+#[derive(Debug, Clone)]
+pub struct Scene {
+    gravity: Vec3,
+    drag: Real,
+    x0: Vec<Vec3>,
+    v0: Vec<Vec3>,
+    mass: Vec<Real>,
+    inv_mass: Vec<Real>,
+    links: Vec<Link>,
+    forces: Vec<Arc<dyn Force>>,
+    /// Changes whenever the scene changes; integrators rebuild their workspace when it does.
+    revision: u64,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene::new()
+    }
+}
+
+impl Scene {
+    /// An empty scene without gravity or drag.
+    pub fn new() -> Self {
+        Scene {
+            gravity: Vec3::zeros(),
+            drag: 0.0,
+            x0: Vec::new(),
+            v0: Vec::new(),
+            mass: Vec::new(),
+            inv_mass: Vec::new(),
+            links: Vec::new(),
+            forces: Vec::new(),
+            revision: next_revision(),
+        }
+    }
+
+    fn touch(&mut self) {
+        self.revision = next_revision();
+    }
+
+    /// Sets the gravitational acceleration `g` [m/s^2]; every particle feels `m g`.
+    pub fn set_gravity(&mut self, gravity: Vec3) -> Result<(), SceneError> {
+        if let Some(&bad) = gravity.iter().find(|c| !c.is_finite()) {
+            return Err(SceneError::InvalidParameter {
+                name: "gravity",
+                value: bad,
+            });
+        }
+        self.gravity = gravity;
+        self.touch();
+        Ok(())
+    }
+
+    /// Sets the linear air drag coefficient `c_air` [kg/s] >= 0: every particle feels `-c_air v`.
+    pub fn set_drag(&mut self, drag: Real) -> Result<(), SceneError> {
+        if !(drag.is_finite() && drag >= 0.0) {
+            return Err(SceneError::InvalidParameter {
+                name: "drag",
+                value: drag,
+            });
+        }
+        self.drag = drag;
+        self.touch();
+        Ok(())
+    }
+
+    /// Adds a particle and returns its index.
+    pub fn add_particle(&mut self, particle: Particle) -> Result<usize, SceneError> {
+        Ok(self.add_particles([particle])?.start)
+    }
+
+    /// Adds particles, all or none: if one is invalid the scene is unchanged.
+    /// Returns the range of their indices.
+    pub fn add_particles(
+        &mut self,
+        particles: impl IntoIterator<Item = Particle>,
+    ) -> Result<std::ops::Range<usize>, SceneError> {
+        let start = self.x0.len();
+        let particles: Vec<Particle> = particles.into_iter().collect();
+        for (offset, p) in particles.iter().enumerate() {
+            let particle = start + offset;
+            if !(p.mass.is_finite() && p.mass > 0.0) {
+                return Err(SceneError::InvalidMass {
+                    particle,
+                    mass: p.mass,
+                });
+            }
+            for (value, quantity) in [
+                (&p.position, Quantity::Position),
+                (&p.velocity, Quantity::Velocity),
+            ] {
+                if !value.iter().all(|c| c.is_finite()) {
+                    return Err(SceneError::NonFiniteParticle { particle, quantity });
+                }
+            }
+        }
+        for p in &particles {
+            self.x0.push(p.position);
+            self.v0.push(p.velocity);
+            self.mass.push(p.mass);
+            self.inv_mass
+                .push(if p.pinned { 0.0 } else { 1.0 / p.mass });
+        }
+        self.touch();
+        Ok(start..self.x0.len())
+    }
+
+    /// Pins particle `particle` (inverse mass 0): it keeps its velocity whatever the forces.
+    pub fn pin(&mut self, particle: usize) -> Result<(), SceneError> {
+        self.check_particle(particle)?;
+        self.inv_mass[particle] = 0.0;
+        self.touch();
+        Ok(())
+    }
+
+    /// Adds a spring and returns its index.
+    pub fn add_spring(&mut self, spring: Spring) -> Result<usize, SceneError> {
+        Ok(self.add_springs([spring])?.start)
+    }
+
+    /// Adds springs, all or none: if one is invalid the scene is unchanged.
+    /// Returns the range of their indices.
+    pub fn add_springs(
+        &mut self,
+        springs: impl IntoIterator<Item = Spring>,
+    ) -> Result<std::ops::Range<usize>, SceneError> {
+        let start = self.links.len();
+        let n = self.x0.len();
+        let mut links = Vec::new();
+        for (offset, s) in springs.into_iter().enumerate() {
+            let spring = start + offset;
+            for particle in [s.a, s.b] {
+                if particle >= n {
+                    return Err(SceneError::SpringEndpointOutOfRange {
+                        spring,
+                        particle,
+                        particle_count: n,
+                    });
+                }
+            }
+            if s.a == s.b {
+                return Err(SceneError::SpringToItself {
+                    spring,
+                    particle: s.a,
+                });
+            }
+            let l = s
+                .rest_length
+                .unwrap_or_else(|| (self.x0[s.a] - self.x0[s.b]).norm());
+            if !(l.is_finite() && l > 0.0) {
+                return Err(SceneError::InvalidRestLength {
+                    spring,
+                    rest_length: l,
+                });
+            }
+            if !(s.stiffness.is_finite() && s.stiffness >= 0.0) {
+                return Err(SceneError::InvalidStiffness {
+                    spring,
+                    stiffness: s.stiffness,
+                });
+            }
+            if !(s.damping.is_finite() && s.damping >= 0.0) {
+                return Err(SceneError::InvalidDamping {
+                    spring,
+                    damping: s.damping,
+                });
+            }
+            links.push(Link {
+                a: s.a,
+                b: s.b,
+                k: s.stiffness,
+                l,
+                c: s.damping,
+            });
+        }
+        self.links.extend(links);
+        self.touch();
+        Ok(start..self.links.len())
+    }
+
+    /// Adds a general force (see [`Force`]) and returns its index.
+    pub fn add_force(&mut self, force: impl Force + 'static) -> Result<usize, SceneError> {
+        let index = self.forces.len();
+        if let Coupling::Dense(particles) = force.coupling() {
+            if let Some(&particle) = particles.iter().find(|&&p| p >= self.x0.len()) {
+                return Err(SceneError::ForceParticleOutOfRange {
+                    force: index,
+                    particle,
+                    particle_count: self.x0.len(),
+                });
+            }
+        }
+        self.forces.push(Arc::new(force));
+        self.touch();
+        Ok(index)
+    }
+
+    fn check_particle(&self, particle: usize) -> Result<(), SceneError> {
+        if particle < self.x0.len() {
+            Ok(())
+        } else {
+            Err(SceneError::ParticleOutOfRange {
+                particle,
+                particle_count: self.x0.len(),
+            })
+        }
+    }
+
+    /// The state at t = 0: the particles' initial positions and velocities.
+    pub fn initial_state(&self) -> State {
+        State::new(0.0, self.x0.clone(), self.v0.clone())
+    }
+
+    /// Number of particles.
+    pub fn particle_count(&self) -> usize {
+        self.x0.len()
+    }
+
+    /// Number of springs.
+    pub fn spring_count(&self) -> usize {
+        self.links.len()
+    }
+
+    /// Number of general (user) forces.
+    pub fn force_count(&self) -> usize {
+        self.forces.len()
+    }
+
+    /// Gravitational acceleration [m/s^2].
+    pub fn gravity(&self) -> Vec3 {
+        self.gravity
+    }
+
+    /// Linear drag coefficient [kg/s].
+    pub fn drag(&self) -> Real {
+        self.drag
+    }
+
+    /// Masses [kg], one per particle.
+    pub fn masses(&self) -> &[Real] {
+        &self.mass
+    }
+
+    /// Inverse masses [1/kg], one per particle; 0 for pinned particles.
+    pub fn inverse_masses(&self) -> &[Real] {
+        &self.inv_mass
+    }
+
+    /// Whether particle `i` is pinned.
+    pub fn is_pinned(&self, particle: usize) -> bool {
+        self.inv_mass[particle] == 0.0
+    }
+
+    /// The springs, with their rest lengths resolved.
+    pub fn springs(&self) -> impl ExactSizeIterator<Item = Spring> + '_ {
+        self.links.iter().map(|l| Spring {
+            a: l.a,
+            b: l.b,
+            stiffness: l.k,
+            damping: l.c,
+            rest_length: Some(l.l),
+        })
+    }
+
+    pub(crate) fn links(&self) -> &[Link] {
+        &self.links
+    }
+
+    pub(crate) fn forces(&self) -> &[Arc<dyn Force>] {
+        &self.forces
+    }
+
+    pub(crate) fn revision(&self) -> u64 {
+        self.revision
+    }
+
+    /// Whether any spring has a damper.
+    pub(crate) fn has_dampers(&self) -> bool {
+        self.links.iter().any(|l| l.c > 0.0)
+    }
+
+    /// Checks that `state` fits this scene.
+    pub(crate) fn check_state(&self, state: &State) -> Result<(), crate::StepError> {
+        if state.particle_count() != self.particle_count() {
+            return Err(crate::StepError::StateMismatch {
+                scene_particles: self.particle_count(),
+                state_particles: state.particle_count(),
+            });
+        }
+        Ok(())
+    }
+}

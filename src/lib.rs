@@ -1,0 +1,1 @@
+pub use mote_core::*;

@@ -1,0 +1,151 @@
+//! Exact solutions and scene builders shared by the integration tests.
+#![allow(dead_code)]
+
+use mote::{
+    BackwardEuler, ForwardEuler, ImplicitMidpoint, Integrator, Particle, Real, Rk4, Scene,
+    Simulation, Spring, SymplecticEuler, Vec3, VelocityVerlet,
+};
+
+/// One particle of mass `m` on a spring of Hooke constant `k/l` to a pinned anchor at the
+/// origin, along x, released from rest at `x0` from its rest length `l`. Angular frequency
+/// `w = sqrt(k/(l m))`; damping `c` gives `zeta = c / (2 sqrt(k m / l))`.
+pub struct Oscillator {
+    pub k: Real,
+    pub l: Real,
+    pub m: Real,
+    pub c: Real,
+    /// Initial displacement from rest [m].
+    pub x0: Real,
+}
+
+impl Oscillator {
+    pub const UNIT: Oscillator = Oscillator {
+        k: 1.0,
+        l: 1.0,
+        m: 1.0,
+        c: 0.0,
+        x0: 0.1,
+    };
+
+    pub fn omega(&self) -> Real {
+        (self.k / (self.l * self.m)).sqrt()
+    }
+
+    pub fn scene(&self) -> Scene {
+        let mut scene = Scene::new();
+        let anchor = scene
+            .add_particle(Particle::new(Vec3::zeros()).pinned())
+            .unwrap();
+        let bob = scene
+            .add_particle(Particle::new(Vec3::new(self.l + self.x0, 0.0, 0.0)).with_mass(self.m))
+            .unwrap();
+        scene
+            .add_spring(
+                Spring::new(anchor, bob, self.k)
+                    .with_damping(self.c)
+                    .with_rest_length(self.l),
+            )
+            .unwrap();
+        scene
+    }
+
+    /// Exact displacement from rest at time t (underdamped or undamped).
+    pub fn displacement(&self, t: Real) -> Real {
+        let w0 = self.omega();
+        let zeta = self.c / (2.0 * (self.k * self.m / self.l).sqrt());
+        assert!(zeta < 1.0, "underdamped only");
+        let wd = w0 * (1.0 - zeta * zeta).sqrt();
+        let decay = (-zeta * w0 * t).exp();
+        self.x0 * decay * ((wd * t).cos() + zeta * w0 / wd * (wd * t).sin())
+    }
+}
+
+/// The integrators by name, with default options.
+pub fn integrator(name: &str) -> Box<dyn Integrator> {
+    match name {
+        "forward_euler" => Box::new(ForwardEuler::new()),
+        "symplectic_euler" => Box::new(SymplecticEuler::new()),
+        "velocity_verlet" => Box::new(VelocityVerlet::new()),
+        "rk4" => Box::new(Rk4::new()),
+        "backward_euler" => Box::new(BackwardEuler::default()),
+        "implicit_midpoint" => Box::new(ImplicitMidpoint::default()),
+        other => panic!("unknown integrator {other}"),
+    }
+}
+
+pub const ALL: [&str; 6] = [
+    "forward_euler",
+    "symplectic_euler",
+    "velocity_verlet",
+    "rk4",
+    "backward_euler",
+    "implicit_midpoint",
+];
+
+/// Runs `scene` to time `t_end` with `steps` steps and returns the simulation.
+pub fn run(scene: Scene, name: &str, t_end: Real, steps: u64) -> Simulation {
+    let mut sim = Simulation::with_boxed(scene, integrator(name));
+    sim.run(t_end / steps as Real, steps).unwrap();
+    sim
+}
+
+/// A chain of `n` particles of mass `m` hanging down (-y) from a pinned anchor, springs of
+/// stiffness `k` and damping `c`, rest length `l`, initially at rest length (not at rest).
+pub fn chain(n: usize, k: Real, c: Real, m: Real, l: Real) -> Scene {
+    let mut scene = Scene::new();
+    scene.set_gravity(Vec3::new(0.0, -9.8, 0.0)).unwrap();
+    scene
+        .add_particle(Particle::new(Vec3::zeros()).pinned())
+        .unwrap();
+    for i in 1..=n {
+        scene
+            .add_particle(Particle::new(Vec3::new(0.0, -(i as Real) * l, 0.0)).with_mass(m))
+            .unwrap();
+        scene
+            .add_spring(Spring::new(i - 1, i, k).with_damping(c))
+            .unwrap();
+    }
+    scene
+}
+
+/// The cloth-N benchmark scene of `shared/scenes/cloth.md`, with stiffness `k`.
+pub fn cloth(n: usize, k: Real) -> Scene {
+    let mut scene = Scene::new();
+    scene.set_gravity(Vec3::new(0.0, -9.8, 0.0)).unwrap();
+    let h = 1.0 / (n - 1) as Real;
+    let m = 1.0 / (n * n) as Real;
+    for i in 0..n {
+        for j in 0..n {
+            let mut p = Particle::new(Vec3::new(i as Real * h, 1.0, j as Real * h)).with_mass(m);
+            if j == 0 && (i == 0 || i == n - 1) {
+                p = p.pinned();
+            }
+            scene.add_particle(p).unwrap();
+        }
+    }
+    let id = |i: usize, j: usize| i * n + j;
+    let mut springs = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let mut link = |a, b| springs.push(Spring::new(a, b, k).with_damping(0.01));
+            if i + 1 < n {
+                link(id(i, j), id(i + 1, j));
+            }
+            if j + 1 < n {
+                link(id(i, j), id(i, j + 1));
+            }
+            if i + 1 < n && j + 1 < n {
+                link(id(i, j), id(i + 1, j + 1));
+                link(id(i + 1, j), id(i, j + 1));
+            }
+            if i + 2 < n {
+                link(id(i, j), id(i + 2, j));
+            }
+            if j + 2 < n {
+                link(id(i, j), id(i, j + 2));
+            }
+        }
+    }
+    scene.add_springs(springs).unwrap();
+    scene
+}
