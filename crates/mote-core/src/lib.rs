@@ -11,6 +11,7 @@ pub mod forces;
 pub mod integrate;
 pub(crate) mod linsolve;
 pub mod math;
+pub mod problems;
 pub mod scene;
 pub mod simulation;
 pub mod state;

@@ -53,7 +53,6 @@ pub enum LinearSolver {
     },
 }
 
-
 /// Options of the Newton iteration in an implicit step.
 ///
 /// **Stopping rule.** The residual is measured per free particle in velocity units,
@@ -81,7 +80,8 @@ pub struct NewtonOptions {
     pub tolerance: Real,
     /// Absolute tolerance on the residual [m/s] (default 0).
     pub absolute_tolerance: Real,
-    /// Iteration cap per step (default 50).
+    /// Iteration cap per step (default 200: on cloth-20 at dt = 1/60 s over 2 s, for k from
+    /// 1e3 to 1e9, Newton took 6 to 20 iterations per step on average and at most 108).
     pub max_iterations: usize,
     /// Backtracking line search on the incremental potential (default on).
     pub line_search: bool,
@@ -100,7 +100,7 @@ impl Default for NewtonOptions {
         NewtonOptions {
             tolerance: 1e-8,
             absolute_tolerance: 0.0,
-            max_iterations: 50,
+            max_iterations: 200,
             line_search: true,
             hessian: Hessian::ExactWithFallback,
             linear_solver: LinearSolver::Cholesky,
@@ -497,11 +497,11 @@ impl NewtonSolver {
                 let r = self.residual(scene, v, h, i);
                 self.rhs[3 * k..3 * k + 3].copy_from_slice(&[-r.x, -r.y, -r.z]);
             }
-            let solved = self.solve_linear(stats);
-            if solved {
+            if self.solve_linear(stats) {
                 return Ok(());
             }
             if project {
+                // Only an indefinite user-force Jacobian can get here.
                 return Err(StepError::NewtonDidNotConverge {
                     step,
                     iterations: stats.newton_iterations as usize,

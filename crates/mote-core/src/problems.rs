@@ -1,0 +1,107 @@
+//! Ready-made scenes used by the examples, tests and benchmarks, defined once.
+
+use crate::error::SceneError;
+use crate::math::{Real, Vec3};
+use crate::scene::{Particle, Scene, Spring};
+
+/// Standard gravity used by the ready-made scenes [m/s^2].
+pub const GRAVITY: Vec3 = Vec3::new(0.0, -9.8, 0.0);
+
+/// The cloth-N benchmark scene (`shared/scenes/cloth.md`): `n x n` particles on a grid in the
+/// x-z plane at height 1 m, spacing `1/(n-1)`, mass `1/n^2` kg each, pinned at particles
+/// (0, 0) and (n-1, 0); structural, shear and bend springs (about `6 n^2`) of stiffness
+/// `stiffness` [N per unit strain] and damping 0.01 N s/m, resting at their initial length;
+/// gravity (0, -9.8, 0). Particle (i, j) has index `i n + j`. The benchmark uses
+/// `stiffness = 1000`.
+///
+/// ```
+/// let scene = mote::problems::cloth(32, 1e3)?;
+/// assert_eq!(scene.particle_count(), 1024);
+/// assert_eq!(scene.spring_count(), 2 * 32 * 31 + 2 * 31 * 31 + 2 * 32 * 30);
+/// # Ok::<(), mote::SceneError>(())
+/// ```
+pub fn cloth(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
+    assert!(n >= 2, "cloth needs n >= 2");
+    let mut scene = Scene::new();
+    scene.set_gravity(GRAVITY)?;
+    let h = 1.0 / (n - 1) as Real;
+    let m = 1.0 / (n * n) as Real;
+    scene.add_particles((0..n * n).map(|p| {
+        let (i, j) = (p / n, p % n);
+        let particle = Particle::new(Vec3::new(i as Real * h, 1.0, j as Real * h)).with_mass(m);
+        if j == 0 && (i == 0 || i == n - 1) {
+            particle.pinned()
+        } else {
+            particle
+        }
+    }))?;
+    let id = |i: usize, j: usize| i * n + j;
+    let mut springs = Vec::with_capacity(6 * n * n);
+    for i in 0..n {
+        for j in 0..n {
+            let mut link = |a, b| springs.push(Spring::new(a, b, stiffness).with_damping(0.01));
+            if i + 1 < n {
+                link(id(i, j), id(i + 1, j));
+            }
+            if j + 1 < n {
+                link(id(i, j), id(i, j + 1));
+            }
+            if i + 1 < n && j + 1 < n {
+                link(id(i, j), id(i + 1, j + 1));
+                link(id(i + 1, j), id(i, j + 1));
+            }
+            if i + 2 < n {
+                link(id(i, j), id(i + 2, j));
+            }
+            if j + 2 < n {
+                link(id(i, j), id(i, j + 2));
+            }
+        }
+    }
+    scene.add_springs(springs)?;
+    Ok(scene)
+}
+
+/// A chain of `n` particles of mass `mass` [kg] hanging in -y from a pinned anchor at the
+/// origin (particle 0), joined by springs of stiffness `stiffness` [N per unit strain],
+/// damping `damping` [N s/m] and rest length `spacing` [m], initially at rest length (so it
+/// first stretches under gravity).
+///
+/// ```
+/// let scene = mote::problems::chain(20, 1e5, 0.0, 0.01, 0.05)?;
+/// assert_eq!((scene.particle_count(), scene.spring_count()), (21, 20));
+/// # Ok::<(), mote::SceneError>(())
+/// ```
+pub fn chain(
+    n: usize,
+    stiffness: Real,
+    damping: Real,
+    mass: Real,
+    spacing: Real,
+) -> Result<Scene, SceneError> {
+    let mut scene = Scene::new();
+    scene.set_gravity(GRAVITY)?;
+    scene.add_particle(Particle::new(Vec3::zeros()).pinned())?;
+    scene.add_particles(
+        (1..=n).map(|i| Particle::new(Vec3::new(0.0, -(i as Real) * spacing, 0.0)).with_mass(mass)),
+    )?;
+    scene.add_springs((1..=n).map(|i| {
+        Spring::new(i - 1, i, stiffness)
+            .with_damping(damping)
+            .with_rest_length(spacing)
+    }))?;
+    Ok(scene)
+}
+
+/// The static equilibrium of [`chain`]: each spring stretched by the weight it carries,
+/// `(n - i + 1) m g l / k` for spring `i`. Returns the positions, anchor first.
+pub fn chain_equilibrium(n: usize, stiffness: Real, mass: Real, spacing: Real) -> Vec<Vec3> {
+    let mut y = 0.0;
+    let mut positions = vec![Vec3::zeros()];
+    for i in 1..=n {
+        let carried = (n - i + 1) as Real * mass * GRAVITY.norm();
+        y -= spacing * (1.0 + carried / stiffness);
+        positions.push(Vec3::new(0.0, y, 0.0));
+    }
+    positions
+}
