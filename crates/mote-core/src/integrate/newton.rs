@@ -62,8 +62,9 @@ pub enum LinearSolver {
 /// `|r_i|/m_i <= tolerance * R0 + absolute_tolerance + 64 eps s_i/m_i`,
 ///
 /// where `R0` is the largest initial `|r_i|/m_i` and `s_i` is the sum of the magnitudes of the
-/// terms that make up `r_i` (`m |w - v|`, and `h` times gravity, drag, each spring's `k/l (|d| +
-/// l)` and damper terms): the last term is the round-off level of `r_i`, below which no
+/// terms that make up `r_i` (`m |w - v|`, and `h` times gravity, drag, each spring's
+/// `k/l (|d| + l + |y_a| + |y_b|)` with `y = x + h w` the positions whose rounding enters the
+/// strain, and damper terms): the last term is the round-off level of `r_i`, below which no
 /// iteration can go (a stiff chain hanging at rest starts there), and 64 allows a few ulps of
 /// error in each of its terms. It also stops when the correction is at round-off relative to
 /// `w`.
@@ -387,7 +388,9 @@ impl NewtonSolver {
             exact += potential;
             magnitude += potential;
             let mut fa = e.f_elastic;
-            let mut size = link.k / link.l * (e.len + link.l);
+            // Terms of the spring force and the rounding of the absolute positions they come
+            // from: the strain of a spring far from the origin carries eps |y| / l of noise.
+            let mut size = link.k / link.l * (e.len + link.l + y[a].amax() + y[b].amax());
             if self.has_dampers {
                 self.u_trial[s] = e.u;
                 if link.c > 0.0 {

@@ -1,0 +1,83 @@
+//! Newton's method: quadratic convergence on a smooth nonlinear problem (an elastic pendulum
+//! at a large step, where the spring rotates), visible in the residual sequence; and cloth-N
+//! at dt = 1/60 s converging in every step for k from 1e3 to 1e9 with the default options.
+
+use mote::{
+    BackwardEuler, Integrator, NewtonOptions, Particle, Scene, Simulation, Spring, Vec3, problems,
+};
+
+fn pendulum() -> Scene {
+    let mut scene = Scene::new();
+    scene.set_gravity(problems::GRAVITY).unwrap();
+    scene
+        .add_particle(Particle::new(Vec3::zeros()).pinned())
+        .unwrap();
+    scene
+        .add_particle(
+            Particle::new(Vec3::new(1.2, 0.3, 0.1)).with_velocity(Vec3::new(0.0, 0.0, 2.0)),
+        )
+        .unwrap();
+    scene
+        .add_spring(Spring::new(0, 1, 100.0).with_rest_length(1.0))
+        .unwrap();
+    scene
+}
+
+/// The residual after exactly `iterations` Newton iterations of one step of 0.1 s.
+fn residual_after(iterations: usize) -> f64 {
+    let scene = pendulum();
+    let options = NewtonOptions {
+        max_iterations: iterations,
+        tolerance: 0.0,
+        accept_unconverged: true,
+        ..Default::default()
+    };
+    let state = scene.initial_state();
+    let mut next = state.clone();
+    let stats = BackwardEuler::new(options)
+        .step(&scene, &state, &mut next, 0.1)
+        .unwrap();
+    stats.residual
+}
+
+#[test]
+fn newton_converges_quadratically_on_a_smooth_problem() {
+    let r: Vec<f64> = (0..=6).map(residual_after).collect();
+    println!("residuals: {r:?}");
+    // Quadratic convergence: r_{k+1} <= C r_k^2 with one constant C. Here C is 0.009 to 0.03
+    // s/m; the bound 0.1 leaves margin, while linear convergence would make r_{k+1}/r_k^2
+    // grow like 1/r_k (past 1e3 by the third iterate). Checked while r_{k+1} is above the
+    // round-off level (1e-13 m/s).
+    for k in 0..r.len() - 1 {
+        if r[k + 1] > 1e-13 {
+            let c = r[k + 1] / (r[k] * r[k]);
+            assert!(
+                c < 0.1,
+                "iteration {}: r = {:e} after {:e} (C = {c})",
+                k + 1,
+                r[k + 1],
+                r[k]
+            );
+        }
+    }
+    assert!(
+        r[4] < 1e-13,
+        "not at round-off after 4 iterations: {:e}",
+        r[4]
+    );
+}
+
+#[test]
+fn cloth_converges_in_every_step_for_k_from_1e3_to_1e9() {
+    for k in [1e3, 1e5, 1e7, 1e9] {
+        let mut sim = Simulation::new(problems::cloth(10, k).unwrap(), BackwardEuler::default());
+        let stats = sim
+            .run(1.0 / 60.0, 30)
+            .unwrap_or_else(|e| panic!("k = {k:e}: {e}"));
+        assert!(stats.converged);
+        println!(
+            "k = {k:e}: {:.1} Newton iterations per step",
+            stats.newton_iterations as f64 / 30.0
+        );
+    }
+}
