@@ -397,7 +397,9 @@ impl ConjugateGradient {
             abs_tolerance: 0.0,
             rel_tolerance: tolerance,
             max_iters: max_iterations,
-            initial_guess: faer::matrix_free::InitialGuessStatus::Zero,
+            // With `InitialGuessStatus::Zero`, faer 0.24.4 leaves its residual buffer
+            // uninitialised; start from the explicit zero guess instead (one more product).
+            initial_guess: faer::matrix_free::InitialGuessStatus::MaybeNonZero,
             ..Default::default()
         };
         let result = conjugate_gradient(

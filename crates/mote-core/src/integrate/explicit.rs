@@ -9,6 +9,17 @@ use crate::state::State;
 
 use super::{Integrator, check_finite, check_step, force_failure, next_stamp};
 
+/// Acceleration `f/m` from force and inverse mass; exactly zero for a pinned particle, even
+/// when the force on it has overflowed (so only free particles can report divergence).
+#[inline(always)]
+fn accel(f: &Vec3, inverse_mass: Real) -> Vec3 {
+    if inverse_mass > 0.0 {
+        f * inverse_mass
+    } else {
+        Vec3::zeros()
+    }
+}
+
 /// Buffers shared by the explicit methods, sized for one scene.
 #[derive(Debug, Clone, Default)]
 struct Buffers {
@@ -70,7 +81,7 @@ impl Integrator for ForwardEuler {
         let (xo, vo) = out.parts_mut();
         for i in 0..x.len() {
             xo[i] = x[i] + v[i] * dt;
-            vo[i] = v[i] + f[i] * (dt * scene.inverse_masses()[i]);
+            vo[i] = v[i] + accel(&f[i], scene.inverse_masses()[i]) * dt;
         }
         check_finite(out)?;
         Ok(StepStats::explicit(1))
@@ -118,7 +129,7 @@ impl Integrator for SymplecticEuler {
         forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(out.step(), e))?;
         let (xo, vo) = out.parts_mut();
         for i in 0..x.len() {
-            vo[i] = v[i] + f[i] * (dt * scene.inverse_masses()[i]);
+            vo[i] = v[i] + accel(&f[i], scene.inverse_masses()[i]) * dt;
             xo[i] = x[i] + vo[i] * dt;
         }
         check_finite(out)?;
@@ -184,7 +195,7 @@ impl Integrator for VelocityVerlet {
         {
             let (xo, vo) = out.parts_mut();
             for i in 0..x.len() {
-                vo[i] = v[i] + f[i] * (half * w[i]);
+                vo[i] = v[i] + accel(&f[i], w[i]) * half;
                 xo[i] = x[i] + vo[i] * dt;
             }
         }
@@ -194,7 +205,7 @@ impl Integrator for VelocityVerlet {
             forces::total(scene, t, xo, vo, f).map_err(|e| force_failure(step, e))?;
             evaluations += 1;
             for i in 0..x.len() {
-                vo[i] += f[i] * (half * w[i]);
+                vo[i] += accel(&f[i], w[i]) * half;
             }
         }
         check_finite(out)?;
@@ -260,7 +271,7 @@ impl Integrator for Rk4 {
             if stage > 0 {
                 for i in 0..x.len() {
                     xs[i] = x[i] + vs[i] * (c * dt);
-                    vs[i] = v[i] + f[i] * (c * dt * w[i]);
+                    vs[i] = v[i] + accel(&f[i], w[i]) * (c * dt);
                 }
             }
             forces::total(scene, state.time() + c * dt, xs, vs, f)
@@ -268,10 +279,10 @@ impl Integrator for Rk4 {
             for i in 0..x.len() {
                 if stage == 0 {
                     xo[i] = vs[i];
-                    vo[i] = f[i] * w[i];
+                    vo[i] = accel(&f[i], w[i]);
                 } else {
                     xo[i] += vs[i] * b;
-                    vo[i] += f[i] * (b * w[i]);
+                    vo[i] += accel(&f[i], w[i]) * b;
                 }
             }
         }

@@ -419,7 +419,8 @@ impl NewtonSolver {
                 self.scale[i] += h * fu[i].norm();
             }
         }
-        if let Some(i) = f.iter().position(|fi| !fi.iter().all(|c| c.is_finite())) {
+        let blown = (0..x.len()).find(|&i| inv[i] > 0.0 && !f[i].iter().all(|c| c.is_finite()));
+        if let Some(i) = blown {
             return Err(StepError::Diverged {
                 step,
                 particle: i,

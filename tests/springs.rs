@@ -1,0 +1,158 @@
+//! The spring law itself: Hooke's law per unit strain along the axis, third law, coincident
+//! endpoints (no direction, so no force and no NaN), and user forces whose Jacobian comes from
+//! finite differences or analytically give the same implicit step as the built-in spring.
+
+mod common;
+use mote::{
+    BackwardEuler, Coupling, Force, ForceError, Jacobian, Mat3, NewtonOptions, Particle, Real,
+    Scene, Simulation, Spring, SymplecticEuler, Vec3,
+};
+
+#[test]
+fn coincident_endpoints_give_no_force_and_no_nan() {
+    let mut scene = Scene::new();
+    scene
+        .add_particles([
+            Particle::new(Vec3::zeros()),
+            Particle::new(Vec3::zeros()).with_velocity(Vec3::new(0.0, 1.0, 0.0)),
+        ])
+        .unwrap();
+    scene
+        .add_spring(
+            Spring::new(0, 1, 1e3)
+                .with_damping(1.0)
+                .with_rest_length(1.0),
+        )
+        .unwrap();
+    for (explicit, mut sim) in [
+        (true, Simulation::new(scene.clone(), SymplecticEuler::new())),
+        (
+            false,
+            Simulation::new(scene.clone(), BackwardEuler::default()),
+        ),
+    ] {
+        sim.step(1e-3).unwrap();
+        let s = sim.state();
+        if explicit {
+            // Forces at the start of the step, where the endpoints coincide: nothing acts.
+            assert_eq!(s.velocities()[0], Vec3::zeros());
+        }
+        assert!(s.first_non_finite().is_none());
+        // Once apart, the compressed spring pushes them apart along the separation.
+        sim.run(1e-3, 50).unwrap();
+        assert!(sim.state().positions()[1].y > 0.05);
+        assert!(sim.state().first_non_finite().is_none());
+    }
+}
+
+/// The built-in spring rewritten as a user force, optionally with its analytic Jacobian.
+#[derive(Debug)]
+struct UserSpring {
+    k: Real,
+    l: Real,
+    analytic: bool,
+}
+
+impl Force for UserSpring {
+    fn add_forces(
+        &self,
+        _t: Real,
+        x: &[Vec3],
+        _v: &[Vec3],
+        f: &mut [Vec3],
+    ) -> Result<(), ForceError> {
+        let d = x[0] - x[1];
+        let fa = -d.normalize() * (self.k * (d.norm() / self.l - 1.0));
+        f[0] += fa;
+        f[1] -= fa;
+        Ok(())
+    }
+    fn coupling(&self) -> Coupling {
+        Coupling::Dense(vec![0, 1])
+    }
+    fn add_jacobian(
+        &self,
+        _t: Real,
+        x: &[Vec3],
+        _v: &[Vec3],
+        jac: &mut Jacobian<'_>,
+    ) -> Option<Result<(), ForceError>> {
+        if !self.analytic {
+            return None;
+        }
+        let d = x[0] - x[1];
+        let (len, u) = (d.norm(), d.normalize());
+        let uu = u * u.transpose();
+        let k = -(uu + (Mat3::identity() - uu) * (1.0 - self.l / len)) * (self.k / self.l);
+        jac.add(0, 0, k, Mat3::zeros());
+        jac.add(1, 1, k, Mat3::zeros());
+        jac.add(0, 1, -k, Mat3::zeros());
+        jac.add(1, 0, -k, Mat3::zeros());
+        Some(Ok(()))
+    }
+}
+
+fn two_bodies() -> Scene {
+    let mut scene = Scene::new();
+    scene
+        .add_particles([
+            Particle::new(Vec3::new(0.0, 0.0, 0.0)).with_velocity(Vec3::new(0.0, 0.0, 1.0)),
+            Particle::new(Vec3::new(1.3, 0.2, 0.0)).with_mass(2.0),
+        ])
+        .unwrap();
+    scene
+}
+
+#[test]
+fn user_forces_match_the_built_in_spring_under_backward_euler() {
+    let options = NewtonOptions {
+        tolerance: 1e-12,
+        ..Default::default()
+    };
+    let mut builtin = two_bodies();
+    builtin
+        .add_spring(Spring::new(0, 1, 20.0).with_rest_length(1.0))
+        .unwrap();
+    let mut reference = Simulation::new(builtin, BackwardEuler::new(options));
+    reference.run(0.05, 40).unwrap();
+    for analytic in [false, true] {
+        let mut scene = two_bodies();
+        scene
+            .add_force(UserSpring {
+                k: 20.0,
+                l: 1.0,
+                analytic,
+            })
+            .unwrap();
+        let mut sim = Simulation::new(scene, BackwardEuler::new(options));
+        let stats = sim.run(0.05, 40).unwrap();
+        assert!(stats.converged);
+        let gap = (sim.state().positions()[1] - reference.state().positions()[1]).norm();
+        // Both converge the same equations to 1e-12: agreement to ~1e-10 m over 40 steps.
+        assert!(
+            gap < 1e-9,
+            "analytic = {analytic}: {gap:e} m from the built-in spring"
+        );
+    }
+}
+
+#[test]
+fn spring_force_is_hooke_per_unit_strain_with_equal_and_opposite_ends() {
+    // Along x: stretched by 10% of l = 2, k = 50 N per unit strain -> 5 N, Hooke k/l = 25 N/m.
+    let mut scene = Scene::new();
+    scene
+        .add_particles([
+            Particle::new(Vec3::zeros()),
+            Particle::new(Vec3::new(2.2, 0.0, 0.0)),
+        ])
+        .unwrap();
+    scene
+        .add_spring(Spring::new(0, 1, 50.0).with_rest_length(2.0))
+        .unwrap();
+    let mut sim = Simulation::new(scene, mote::ForwardEuler::new());
+    sim.step(1.0).unwrap();
+    // Forward Euler: v' = f/m dt, so the velocities after one 1 s step are the forces.
+    let v = sim.state().velocities();
+    assert!((v[0] - Vec3::new(5.0, 0.0, 0.0)).norm() < 1e-12);
+    assert!((v[1] + v[0]).norm() < 1e-15);
+}

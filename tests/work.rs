@@ -1,0 +1,134 @@
+//! Work counters: a scene does only the work it needs. Explicit methods assemble no Jacobian
+//! and factorise nothing; backward Euler on a spring-free scene solves a block-diagonal
+//! system without faer (0 factorisations); springs bring the sparse Cholesky in.
+
+mod common;
+use common::{Oscillator, integrator};
+use mote::{
+    BackwardEuler, ImplicitMidpoint, LinearSolver, NewtonOptions, Particle, Scene, Simulation,
+    StepStats, Vec3, problems,
+};
+
+fn first_two_steps(scene: Scene, name: &str) -> (StepStats, StepStats) {
+    let mut sim = Simulation::with_boxed(scene, integrator(name));
+    (sim.step(0.01).unwrap(), sim.step(0.01).unwrap())
+}
+
+#[test]
+fn explicit_methods_evaluate_forces_only() {
+    for (name, first, later) in [
+        ("forward_euler", 1, 1),
+        ("symplectic_euler", 1, 1),
+        // Velocity Verlet reuses the end-of-step force of the previous step.
+        ("velocity_verlet", 2, 1),
+        ("rk4", 4, 4),
+    ] {
+        let (a, b) = first_two_steps(Oscillator::UNIT.scene(), name);
+        for (stats, evaluations) in [(a, first), (b, later)] {
+            assert_eq!(stats.force_evaluations, evaluations, "{name}");
+            assert_eq!(
+                (
+                    stats.jacobian_assemblies,
+                    stats.factorizations,
+                    stats.newton_iterations
+                ),
+                (0, 0, 0),
+                "{name}"
+            );
+            assert!(stats.converged);
+        }
+    }
+}
+
+#[test]
+fn velocity_verlet_recomputes_the_force_after_the_state_is_edited() {
+    let mut sim = Simulation::with_boxed(Oscillator::UNIT.scene(), integrator("velocity_verlet"));
+    sim.step(0.01).unwrap();
+    let mut state = sim.state().clone();
+    state.positions_mut()[1].x += 0.01;
+    sim.set_state(state).unwrap();
+    assert_eq!(sim.step(0.01).unwrap().force_evaluations, 2);
+}
+
+#[test]
+fn implicit_step_without_springs_needs_no_factorisation() {
+    let mut scene = Scene::new();
+    scene.set_gravity(problems::GRAVITY).unwrap();
+    scene.set_drag(0.1).unwrap();
+    scene
+        .add_particles((0..10).map(|i| Particle::new(Vec3::new(i as f64, 0.0, 0.0))))
+        .unwrap();
+    for name in ["backward_euler", "implicit_midpoint"] {
+        let (stats, _) = first_two_steps(scene.clone(), name);
+        // Gravity and drag are linear in w: one Newton iteration solves the step exactly.
+        assert_eq!(stats.newton_iterations, 1, "{name}");
+        assert_eq!(stats.jacobian_assemblies, 1, "{name}");
+        assert_eq!(stats.factorizations, 0, "{name}");
+        assert_eq!(stats.linear_iterations, 0, "{name}");
+        assert!(stats.converged);
+    }
+}
+
+#[test]
+fn implicit_step_with_springs_factorises_once_per_newton_iteration() {
+    let scene = problems::cloth(8, 1e3).unwrap();
+    for stats in [
+        Simulation::new(scene.clone(), BackwardEuler::default())
+            .step(1.0 / 60.0)
+            .unwrap(),
+        Simulation::new(scene.clone(), ImplicitMidpoint::default())
+            .step(1.0 / 60.0)
+            .unwrap(),
+    ] {
+        assert!(stats.newton_iterations >= 1);
+        // One successful factorisation per iteration; an indefinite exact matrix costs one
+        // more assembly (projected) in that iteration.
+        assert_eq!(stats.factorizations, stats.newton_iterations);
+        assert_eq!(
+            stats.jacobian_assemblies,
+            stats.newton_iterations + stats.projection_fallbacks
+        );
+        assert_eq!(stats.linear_iterations, 0);
+    }
+    let cg = NewtonOptions {
+        linear_solver: LinearSolver::ConjugateGradient {
+            tolerance: 1e-10,
+            max_iterations: 1000,
+        },
+        ..Default::default()
+    };
+    let stats = Simulation::new(scene, BackwardEuler::new(cg))
+        .step(1.0 / 60.0)
+        .unwrap();
+    assert_eq!(stats.factorizations, 0);
+    assert!(stats.linear_iterations > 0 && stats.converged);
+}
+
+#[test]
+fn conjugate_gradients_and_cholesky_give_the_same_step() {
+    let scene = problems::cloth(8, 1e3).unwrap();
+    let tight = NewtonOptions {
+        tolerance: 1e-12,
+        ..Default::default()
+    };
+    let cg = NewtonOptions {
+        linear_solver: LinearSolver::ConjugateGradient {
+            tolerance: 1e-12,
+            max_iterations: 2000,
+        },
+        ..tight
+    };
+    let mut direct = Simulation::new(scene.clone(), BackwardEuler::new(tight));
+    let mut iterative = Simulation::new(scene, BackwardEuler::new(cg));
+    direct.run(1.0 / 60.0, 10).unwrap();
+    iterative.run(1.0 / 60.0, 10).unwrap();
+    let difference = direct
+        .state()
+        .positions()
+        .iter()
+        .zip(iterative.state().positions())
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    // Both solve the same nonlinear system to 1e-12 relative: they agree far below a micron.
+    assert!(difference < 1e-9, "{difference:e} m apart");
+}
