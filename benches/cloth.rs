@@ -14,7 +14,15 @@ use mote::{
 };
 
 const IMPLICIT_DT: f64 = 1.0 / 60.0;
-const EXPLICIT_DT: f64 = 1e-5;
+/// The explicit step of `shared/scenes/cloth.md`, 1e-5 s, capped at half the stability limit
+/// `2/w_max`, `w_max ~ sqrt(17.7 k (N-1) N^2)`: at N = 316 the limit is about 5e-6 s and
+/// symplectic Euler at 1e-5 s diverges (mote reports it). The cost of a step does not depend
+/// on dt.
+fn explicit_dt(n: usize, k: f64) -> f64 {
+    let n = n as f64;
+    let omega_max = (17.7 * k * (n - 1.0) * n * n).sqrt();
+    (1e-5f64).min(1.0 / omega_max)
+}
 
 /// Steps per explicit run (`shared/scenes/cloth.md`): each timed iteration is one run from the
 /// initial state, so forward Euler (unstable on undamped modes) stays finite.
@@ -27,6 +35,7 @@ fn explicit(c: &mut Criterion) {
         .sample_size(10);
     for n in [100, 316] {
         let scene = problems::cloth(n, 1e3).unwrap();
+        let dt = explicit_dt(n, 1e3);
         // Throughput in particle-steps: 1 / (elements per second) is ns per particle-step.
         group.throughput(Throughput::Elements(
             scene.particle_count() as u64 * EXPLICIT_STEPS,
@@ -45,7 +54,7 @@ fn explicit(c: &mut Criterion) {
                 b.iter(|| {
                     state.clone_from(&initial);
                     for _ in 0..EXPLICIT_STEPS {
-                        method.step(&scene, &state, &mut next, EXPLICIT_DT).unwrap();
+                        method.step(&scene, &state, &mut next, dt).unwrap();
                         std::mem::swap(&mut state, &mut next);
                     }
                 })
@@ -55,17 +64,27 @@ fn explicit(c: &mut Criterion) {
     group.finish();
 }
 
+/// The implicit variants. Unconverged steps are accepted (and counted in the printed split):
+/// Newton does not reach 1e-8 within its 200 iterations in some steps of cloth-100, and the
+/// benchmark must still time the rest.
 fn implicit_variants() -> [(&'static str, NewtonOptions); 3] {
     let cg = LinearSolver::ConjugateGradient {
         tolerance: 1e-6,
         max_iterations: 500,
     };
     [
-        ("newton_cholesky", NewtonOptions::default()),
+        (
+            "newton_cholesky",
+            NewtonOptions {
+                accept_unconverged: true,
+                ..Default::default()
+            },
+        ),
         (
             "newton_cg",
             NewtonOptions {
                 linear_solver: cg,
+                accept_unconverged: true,
                 ..Default::default()
             },
         ),
@@ -75,7 +94,7 @@ fn implicit_variants() -> [(&'static str, NewtonOptions); 3] {
 
 /// The states of a 30-step run from rest, so each timed step starts from a realistic state.
 fn trajectory(scene: &mote::Scene) -> Vec<State> {
-    let mut method = BackwardEuler::default();
+    let mut method = BackwardEuler::new(implicit_variants()[0].1);
     let mut states = vec![scene.initial_state()];
     for _ in 0..30 {
         let mut next = states[0].clone();
@@ -121,13 +140,16 @@ fn implicit(c: &mut Criterion) {
             method.prepare(&scene);
             let (mut state, mut next) = (scene.initial_state(), scene.initial_state());
             let mut total = mote::StepStats::default();
+            let mut unconverged = 0;
             for _ in 0..30 {
-                total += method.step(&scene, &state, &mut next, IMPLICIT_DT).unwrap();
+                let stats = method.step(&scene, &state, &mut next, IMPLICIT_DT).unwrap();
+                unconverged += u32::from(!stats.converged);
+                total += stats;
                 std::mem::swap(&mut state, &mut next);
             }
             let per_step = |d: Duration| d.as_secs_f64() * 1e3 / 30.0;
             println!(
-                "cloth-{n} {name}: {:.2} Newton iterations/step, {:.1} CG iterations/step; ms/step: assembly {:.3}, factorisation {:.3}, solve {:.3}",
+                "cloth-{n} {name}: {:.2} Newton iterations/step ({unconverged} of 30 steps unconverged), {:.1} CG iterations/step; ms/step: assembly {:.3}, factorisation {:.3}, solve {:.3}",
                 total.newton_iterations as f64 / 30.0,
                 total.linear_iterations as f64 / 30.0,
                 per_step(total.assembly_time),
