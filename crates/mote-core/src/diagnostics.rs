@@ -8,23 +8,23 @@ use crate::math::{Real, Vec3};
 use crate::scene::Scene;
 use crate::state::State;
 
-/// The mechanical energy of a state [J], by kind.
+/// The mechanical energy of a state \[J\], by kind.
 ///
 /// Kinetic and gravitational energy count free particles only (pinned particles are driven,
 /// not dynamic); the spring energy counts every spring. With dampers, drag or user forces the
 /// total decreases by the energy they dissipate.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Energy {
-    /// `sum 1/2 m |v|^2` [J].
+    /// `sum 1/2 m |v|^2` \[J\].
     pub kinetic: Real,
-    /// `-sum m g . x` [J] (zero at the origin).
+    /// `-sum m g . x` \[J\] (zero at the origin).
     pub gravitational: Real,
-    /// `sum k/(2l) (|d| - l)^2` [J].
+    /// `sum k/(2l) (|d| - l)^2` \[J\].
     pub spring: Real,
 }
 
 impl Energy {
-    /// Kinetic + gravitational + spring energy [J].
+    /// Kinetic + gravitational + spring energy \[J\].
     pub fn total(&self) -> Real {
         self.kinetic + self.gravitational + self.spring
     }

@@ -10,11 +10,11 @@ use crate::math::Real;
 /// Which per-particle quantity an error is about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Quantity {
-    /// Position [m].
+    /// Position \[m\].
     Position,
     /// Velocity [m/s].
     Velocity,
-    /// Net force [N].
+    /// Net force \[N\].
     Force,
 }
 
@@ -35,7 +35,7 @@ pub enum SceneError {
     InvalidMass {
         /// Index the particle has (or would have had).
         particle: usize,
-        /// The mass given [kg].
+        /// The mass given \[kg\].
         mass: Real,
     },
     /// A particle's position or velocity has a non-finite component.
@@ -73,7 +73,7 @@ pub enum SceneError {
     InvalidRestLength {
         /// Index the spring has (or would have had).
         spring: usize,
-        /// The rest length [m].
+        /// The rest length \[m\].
         rest_length: Real,
     },
     /// A spring's stiffness is negative or not finite.
@@ -176,7 +176,7 @@ pub type ForceError = Box<dyn std::error::Error + Send + Sync>;
 pub enum StepError {
     /// The step size is not a finite positive number.
     InvalidTimeStep {
-        /// The step size given [s].
+        /// The step size given \[s\].
         dt: Real,
     },
     /// The step produced a non-finite value: the method is unstable at this step size.

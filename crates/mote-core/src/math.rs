@@ -6,7 +6,7 @@
 /// The floating-point type of every physical quantity.
 pub type Real = f64;
 
-/// A 3-vector: position [m], velocity [m/s], force [N], ….
+/// A 3-vector: position \[m\], velocity [m/s], force \[N\], ….
 pub type Vec3 = nalgebra::Vector3<Real>;
 
 /// A 3x3 matrix: one particle-particle block of a Jacobian.

@@ -15,10 +15,10 @@ pub const GRAVITY: Vec3 = Vec3::new(0.0, -9.8, 0.0);
 /// `stiffness = 1000`.
 ///
 /// ```
-/// let scene = mote::problems::cloth(32, 1e3)?;
+/// let scene = mote_core::problems::cloth(32, 1e3)?;
 /// assert_eq!(scene.particle_count(), 1024);
 /// assert_eq!(scene.spring_count(), 2 * 32 * 31 + 2 * 31 * 31 + 2 * 32 * 30);
-/// # Ok::<(), mote::SceneError>(())
+/// # Ok::<(), mote_core::SceneError>(())
 /// ```
 pub fn cloth(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
     assert!(n >= 2, "cloth needs n >= 2");
@@ -62,15 +62,15 @@ pub fn cloth(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
     Ok(scene)
 }
 
-/// A chain of `n` particles of mass `mass` [kg] hanging in -y from a pinned anchor at the
+/// A chain of `n` particles of mass `mass` \[kg\] hanging in -y from a pinned anchor at the
 /// origin (particle 0), joined by springs of stiffness `stiffness` [N per unit strain],
-/// damping `damping` [N s/m] and rest length `spacing` [m], initially at rest length (so it
+/// damping `damping` [N s/m] and rest length `spacing` \[m\], initially at rest length (so it
 /// first stretches under gravity).
 ///
 /// ```
-/// let scene = mote::problems::chain(20, 1e5, 0.0, 0.01, 0.05)?;
+/// let scene = mote_core::problems::chain(20, 1e5, 0.0, 0.01, 0.05)?;
 /// assert_eq!((scene.particle_count(), scene.spring_count()), (21, 20));
-/// # Ok::<(), mote::SceneError>(())
+/// # Ok::<(), mote_core::SceneError>(())
 /// ```
 pub fn chain(
     n: usize,

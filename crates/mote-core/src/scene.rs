@@ -14,25 +14,25 @@ use crate::state::State;
 /// One particle to add to a scene.
 ///
 /// ```
-/// use mote::{Particle, Vec3};
+/// use mote_core::{Particle, Vec3};
 /// let p = Particle::new(Vec3::new(0.0, 1.0, 0.0)).with_mass(0.5).with_velocity(Vec3::x());
 /// let anchor = Particle::new(Vec3::zeros()).pinned();
 /// # let _ = (p, anchor);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Particle {
-    /// Initial position [m].
+    /// Initial position \[m\].
     pub position: Vec3,
     /// Initial velocity [m/s]. A pinned particle keeps this velocity for ever.
     pub velocity: Vec3,
-    /// Mass [kg], finite and > 0 (default 1). Used for gravity and diagnostics even when pinned.
+    /// Mass \[kg\], finite and > 0 (default 1). Used for gravity and diagnostics even when pinned.
     pub mass: Real,
     /// A pinned particle has inverse mass 0: forces do not move it.
     pub pinned: bool,
 }
 
 impl Particle {
-    /// A free particle of mass 1 kg at rest at `position` [m].
+    /// A free particle of mass 1 kg at rest at `position` \[m\].
     pub fn new(position: Vec3) -> Self {
         Particle {
             position,
@@ -48,7 +48,7 @@ impl Particle {
         self
     }
 
-    /// Sets the mass [kg].
+    /// Sets the mass \[kg\].
     pub fn with_mass(mut self, mass: Real) -> Self {
         self.mass = mass;
         self
@@ -65,12 +65,12 @@ impl Particle {
 ///
 /// Force on `a`, with `d = x_a - x_b`, `u = d/|d|`, `v_rel = v_a - v_b`:
 /// `f_a = -k (|d|/l - 1) u - c (v_rel . u) u`, and `f_b = -f_a`.
-/// `k` is per unit strain [N] (the Hooke constant is `k/l` [N/m]); its potential energy is
+/// `k` is per unit strain \[N\] (the Hooke constant is `k/l` [N/m]); its potential energy is
 /// `k/(2l) (|d| - l)^2`. While the endpoints coincide (`|d| = 0`) the direction is undefined
 /// and the spring exerts no force.
 ///
 /// ```
-/// use mote::Spring;
+/// use mote_core::Spring;
 /// let s = Spring::new(0, 1, 1e3).with_damping(0.1).with_rest_length(0.5);
 /// # let _ = s;
 /// ```
@@ -84,7 +84,7 @@ pub struct Spring {
     pub stiffness: Real,
     /// Damping `c` [N s/m] along the spring, finite and >= 0 (0: no damper).
     pub damping: Real,
-    /// Rest length `l` [m] > 0; `None` means the distance between the endpoints when added.
+    /// Rest length `l` \[m\] > 0; `None` means the distance between the endpoints when added.
     pub rest_length: Option<Real>,
 }
 
@@ -107,7 +107,7 @@ impl Spring {
         self
     }
 
-    /// Sets the rest length `l` [m].
+    /// Sets the rest length `l` \[m\].
     pub fn with_rest_length(mut self, rest_length: Real) -> Self {
         self.rest_length = Some(rest_length);
         self
@@ -121,7 +121,7 @@ pub(crate) struct Link {
     pub b: usize,
     /// `k` [N per unit strain].
     pub k: Real,
-    /// `l` [m].
+    /// `l` \[m\].
     pub l: Real,
     /// `c` [N s/m].
     pub c: Real,
@@ -136,8 +136,8 @@ fn next_revision() -> u64 {
 /// The static description of a particle system.
 ///
 /// ```
-/// use mote::{Particle, Scene, Spring, Vec3};
-/// # fn main() -> Result<(), mote::SceneError> {
+/// use mote_core::{Particle, Scene, Spring, Vec3};
+/// # fn main() -> Result<(), mote_core::SceneError> {
 /// let mut scene = Scene::new();
 /// scene.set_gravity(Vec3::new(0.0, -9.8, 0.0))?;
 /// let anchor = scene.add_particle(Particle::new(Vec3::zeros()).pinned())?;
@@ -384,7 +384,7 @@ impl Scene {
         self.drag
     }
 
-    /// Masses [kg], one per particle.
+    /// Masses \[kg\], one per particle.
     pub fn masses(&self) -> &[Real] {
         &self.mass
     }

@@ -12,15 +12,15 @@ use crate::state::State;
 /// A failed step leaves the state as it was before the step.
 ///
 /// ```
-/// use mote::{BackwardEuler, Particle, Scene, Simulation, Spring, Vec3};
+/// use mote_core::{BackwardEuler, Particle, Scene, Simulation, Spring, Vec3};
 /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// let mut scene = Scene::new();
 /// scene.set_gravity(Vec3::new(0.0, -9.8, 0.0))?;
 /// let anchor = scene.add_particle(Particle::new(Vec3::zeros()).pinned())?;
 /// let bob = scene.add_particle(Particle::new(Vec3::new(0.0, -1.0, 0.0)).with_mass(0.1))?;
-/// scene.add_spring(Spring::new(anchor, bob, 1e3).with_damping(0.5))?;
+/// scene.add_spring(Spring::new(anchor, bob, 1e6).with_damping(0.1))?;
 /// let mut sim = Simulation::new(scene, BackwardEuler::default());
-/// let stats = sim.run(1e-2, 100)?;
+/// let stats = sim.run(1.0 / 60.0, 60)?;
 /// assert!(stats.converged);
 /// assert!((sim.state().time() - 1.0).abs() < 1e-12);
 /// # Ok(()) }
@@ -52,7 +52,7 @@ impl Simulation {
         }
     }
 
-    /// Takes one step of `dt` [s].
+    /// Takes one step of `dt` \[s\].
     pub fn step(&mut self, dt: Real) -> Result<StepStats, StepError> {
         let stats = self
             .integrator
@@ -61,7 +61,7 @@ impl Simulation {
         Ok(stats)
     }
 
-    /// Takes `steps` steps of `dt` [s] and returns their statistics added up. On error the
+    /// Takes `steps` steps of `dt` \[s\] and returns their statistics added up. On error the
     /// state is the one before the failing step.
     pub fn run(&mut self, dt: Real, steps: u64) -> Result<StepStats, StepError> {
         let mut total = StepStats::default();

@@ -2,7 +2,7 @@
 
 use crate::math::{Real, Vec3};
 
-/// Time `t` [s], step count, positions `x` [m] and velocities `v` [m/s] of every particle.
+/// Time `t` \[s\], step count, positions `x` \[m\] and velocities `v` [m/s] of every particle.
 ///
 /// Positions and velocities are flat arrays of [`Vec3`] (shape (N, 3), contiguous `f64`).
 /// A state is produced by [`crate::Scene::initial_state`] and advanced by an
@@ -19,7 +19,7 @@ pub struct State {
 }
 
 impl State {
-    /// A state at time `t` with the given positions [m] and velocities [m/s].
+    /// A state at time `t` with the given positions \[m\] and velocities [m/s].
     ///
     /// # Panics
     /// If the two arrays differ in length.
@@ -38,7 +38,7 @@ impl State {
         }
     }
 
-    /// Time [s].
+    /// Time \[s\].
     pub fn time(&self) -> Real {
         self.t
     }
@@ -53,7 +53,7 @@ impl State {
         self.x.len()
     }
 
-    /// Positions [m], one per particle.
+    /// Positions \[m\], one per particle.
     pub fn positions(&self) -> &[Vec3] {
         &self.x
     }
@@ -63,7 +63,7 @@ impl State {
         &self.v
     }
 
-    /// Mutable positions [m].
+    /// Mutable positions \[m\].
     pub fn positions_mut(&mut self) -> &mut [Vec3] {
         self.stamp = 0;
         &mut self.x
@@ -75,7 +75,7 @@ impl State {
         &mut self.v
     }
 
-    /// Sets the time [s].
+    /// Sets the time \[s\].
     pub fn set_time(&mut self, t: Real) {
         self.stamp = 0;
         self.t = t;

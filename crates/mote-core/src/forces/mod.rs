@@ -23,7 +23,7 @@ pub enum Coupling {
 
 /// A general force, for what the built-in forces do not cover.
 ///
-/// `add_forces` adds the force [N] at time `t` [s], positions `x` [m] and velocities `v` [m/s]
+/// `add_forces` adds the force \[N\] at time `t` \[s\], positions `x` \[m\] and velocities `v` [m/s]
 /// into `f` (one entry per particle). An error it returns stops the step and is handed back
 /// unchanged in [`crate::StepError::Force`].
 ///
@@ -35,7 +35,7 @@ pub enum Coupling {
 /// `add_forces` itself. Its symmetric part is what enters the (symmetric) Newton matrix.
 ///
 /// ```
-/// use mote::{Coupling, Force, ForceError, Real, Vec3};
+/// use mote_core::{Coupling, Force, ForceError, Real, Vec3};
 ///
 /// /// A constant wind pushing every particle along +x.
 /// #[derive(Debug)]
@@ -53,7 +53,7 @@ pub enum Coupling {
 /// assert_eq!(Wind(1.0).coupling(), Coupling::PerParticle);
 /// ```
 pub trait Force: Send + Sync + fmt::Debug {
-    /// Adds the force [N] at `(t, x, v)` into `f`.
+    /// Adds the force \[N\] at `(t, x, v)` into `f`.
     fn add_forces(&self, t: Real, x: &[Vec3], v: &[Vec3], f: &mut [Vec3])
     -> Result<(), ForceError>;
 
@@ -149,7 +149,7 @@ pub(crate) fn add_user(
     Ok(())
 }
 
-/// Sets `f` to the total force [N] at `(t, x, v)`.
+/// Sets `f` to the total force \[N\] at `(t, x, v)`.
 pub(crate) fn total(
     scene: &Scene,
     t: Real,

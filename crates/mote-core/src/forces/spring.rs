@@ -7,9 +7,9 @@ use crate::scene::Link;
 pub(crate) struct SpringEval {
     /// Unit direction `u = d/|d|`, `d = x_a - x_b`.
     pub u: Vec3,
-    /// Current length `|d|` [m].
+    /// Current length `|d|` \[m\].
     pub len: Real,
-    /// Elastic force on `a` [N] (`-f` on `b`).
+    /// Elastic force on `a` \[N\] (`-f` on `b`).
     pub f_elastic: Vec3,
 }
 
@@ -29,13 +29,13 @@ pub(crate) fn eval(link: &Link, xa: &Vec3, xb: &Vec3) -> Option<SpringEval> {
     }
 }
 
-/// Damper force on `a` [N] along `u`: `-c (v_rel . u) u`.
+/// Damper force on `a` \[N\] along `u`: `-c (v_rel . u) u`.
 #[inline(always)]
 pub(crate) fn damper_force(link: &Link, u: &Vec3, v_rel: &Vec3) -> Vec3 {
     u * (-link.c * v_rel.dot(u))
 }
 
-/// Potential energy [J]: `k/(2l) (|d| - l)^2`.
+/// Potential energy \[J\]: `k/(2l) (|d| - l)^2`.
 #[inline(always)]
 pub(crate) fn potential(link: &Link, len: Real) -> Real {
     let stretch = len - link.l;

@@ -32,7 +32,7 @@ impl Workspace {
 /// [`NewtonOptions::linearized`] gives the one-iteration scheme of Baraff and Witkin (1998).
 ///
 /// ```
-/// use mote::{BackwardEuler, Integrator, Particle, Scene, Spring, Vec3};
+/// use mote_core::{BackwardEuler, Integrator, Particle, Scene, Spring, Vec3};
 /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// let mut scene = Scene::new();
 /// let anchor = scene.add_particle(Particle::new(Vec3::zeros()).pinned())?;

@@ -25,7 +25,7 @@ use crate::state::State;
 /// A fixed-step time integrator.
 ///
 /// ```
-/// use mote::{Integrator, Particle, Scene, SymplecticEuler, Vec3};
+/// use mote_core::{Integrator, Particle, Scene, SymplecticEuler, Vec3};
 /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// let mut scene = Scene::new();
 /// scene.set_gravity(Vec3::new(0.0, -9.8, 0.0))?;
@@ -50,7 +50,7 @@ pub trait Integrator: Send + fmt::Debug {
     /// preparation; calling it ahead keeps that cost out of the first step.
     fn prepare(&mut self, scene: &Scene);
 
-    /// Advances `state` by `dt` [s] into `out` (whose previous contents are overwritten).
+    /// Advances `state` by `dt` \[s\] into `out` (whose previous contents are overwritten).
     /// On error `out` holds no meaningful state; `state` is untouched.
     fn step(
         &mut self,

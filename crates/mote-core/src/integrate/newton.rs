@@ -70,7 +70,7 @@ pub enum LinearSolver {
 /// `w`.
 ///
 /// ```
-/// use mote::{BackwardEuler, NewtonOptions};
+/// use mote_core::{BackwardEuler, NewtonOptions};
 /// let exact = BackwardEuler::new(NewtonOptions { tolerance: 1e-10, ..Default::default() });
 /// let baraff_witkin = BackwardEuler::new(NewtonOptions::linearized());
 /// # let _ = (exact, baraff_witkin);
