@@ -3,7 +3,8 @@
 //! at dt = 1/60 s converging in every step for k from 1e3 to 1e9 with the default options.
 
 use mote::{
-    BackwardEuler, Integrator, NewtonOptions, Particle, Scene, Simulation, Spring, Vec3, problems,
+    BackwardEuler, ImplicitMidpoint, Integrator, NewtonOptions, Particle, Scene, Simulation,
+    Spring, Vec3, problems,
 };
 
 fn pendulum() -> Scene {
@@ -79,5 +80,36 @@ fn cloth_converges_in_every_step_for_k_from_1e3_to_1e9() {
             "k = {k:e}: {:.1} Newton iterations per step",
             stats.newton_iterations as f64 / 30.0
         );
+    }
+}
+
+/// A damped bob settling on its spring under gravity: near rest the predicted decrease of the
+/// incremental potential falls below its rounding, where a line search can only stall (before
+/// the fix this stopped at step 45 with the residual stuck 100 times above its round-off
+/// floor). Both implicit methods must converge in every one of 1000 steps.
+#[test]
+fn a_damped_spring_settling_to_rest_converges_in_every_step() {
+    let mut scene = Scene::new();
+    scene.set_gravity(problems::GRAVITY).unwrap();
+    scene
+        .add_particle(Particle::new(Vec3::zeros()).pinned())
+        .unwrap();
+    scene
+        .add_particle(Particle::new(Vec3::new(0.0, -1.0, 0.0)).with_mass(0.1))
+        .unwrap();
+    scene
+        .add_spring(Spring::new(0, 1, 1e3).with_damping(0.5))
+        .unwrap();
+    let integrators: [Box<dyn Integrator>; 2] = [
+        Box::new(BackwardEuler::default()),
+        Box::new(ImplicitMidpoint::default()),
+    ];
+    for integrator in integrators {
+        let name = integrator.name();
+        let mut sim = Simulation::with_boxed(scene.clone(), integrator);
+        let stats = sim
+            .run(1e-2, 1000)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(stats.converged);
     }
 }

@@ -127,6 +127,10 @@ impl NewtonOptions {
 const ROUNDOFF_ULPS: Real = 64.0;
 /// Armijo's sufficient-decrease constant.
 const ARMIJO: Real = 1e-4;
+/// Largest multiple of a projected Newton step the line search starts from (measured on
+/// cloth-50, k = 1e3, dt = 1/60 s: 42 iterations per step without extrapolation, 27 with a
+/// cap of 2, 24 with 4 or 16).
+const MAX_EXTRAPOLATION: Real = 16.0;
 /// Step-length halvings before the line search gives up and takes the last trial.
 const MAX_BACKTRACKS: usize = 30;
 
@@ -152,6 +156,8 @@ pub(crate) struct NewtonSolver {
     cholesky: Option<Cholesky>,
     cg: Option<ConjugateGradient>,
     has_dampers: bool,
+    /// Whether the last correction came from the projected matrix.
+    projected: bool,
     // Per particle.
     w: Vec<Vec3>,
     w_trial: Vec<Vec3>,
@@ -207,6 +213,7 @@ impl NewtonSolver {
             cholesky,
             cg,
             has_dampers,
+            projected: false,
             w: vec![Vec3::zeros(); n],
             w_trial: vec![Vec3::zeros(); n],
             y: vec![Vec3::zeros(); n],
@@ -273,7 +280,21 @@ impl NewtonSolver {
             // Directional derivative of E along the correction: r . dw.
             let slope = self.slope(scene, v, h);
             let mut alpha = 1.0;
+            if self.projected && opts.line_search && slope < 0.0 {
+                // The projected matrix overstates the curvature of compressed springs, so its
+                // step falls short: start at the minimiser of the exact quadratic model along
+                // the direction (or at the cap where that curvature is negative).
+                let curvature = self.exact_curvature(scene, h);
+                alpha = if curvature > 0.0 {
+                    (-slope / curvature).clamp(1.0, MAX_EXTRAPOLATION)
+                } else {
+                    MAX_EXTRAPOLATION
+                };
+            }
             let mut backtracks = 0;
+            // A decrease below the merit's own rounding cannot be seen: then the merit cannot
+            // judge the step and the full Newton step is taken (the residual decides).
+            let visible = slope < -ROUNDOFF_ULPS * EPS * merit.magnitude;
             loop {
                 for (k, &p) in self.blocks.free_particles.iter().enumerate() {
                     let d = Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]);
@@ -281,7 +302,7 @@ impl NewtonSolver {
                 }
                 let trial = self.evaluate(scene, x, v, h, t, step, true);
                 stats.force_evaluations += 1;
-                let search = opts.line_search && slope < 0.0 && backtracks < MAX_BACKTRACKS;
+                let search = opts.line_search && visible && backtracks < MAX_BACKTRACKS;
                 match trial {
                     Ok(trial) => {
                         let decrease = trial.exact - merit.exact + trial.damping_lagged
@@ -492,6 +513,7 @@ impl NewtonSolver {
             self.user_jacobian(scene, t, step)?;
         }
         let mut project = self.options.hessian == Hessian::Projected;
+        self.projected = false;
         loop {
             let started = Instant::now();
             self.assemble(scene, h, project);
@@ -513,6 +535,7 @@ impl NewtonSolver {
                 });
             }
             project = true;
+            self.projected = true;
             stats.projection_fallbacks += 1;
         }
     }
@@ -687,6 +710,33 @@ impl NewtonSolver {
             }
         }
         Ok(())
+    }
+
+    /// `dw^T H dw` for the correction `dw` in `rhs`, with the exact (unprojected) spring
+    /// stiffness at the current iterate. User-force Jacobians are left out.
+    fn exact_curvature(&self, scene: &Scene, h: Real) -> Real {
+        let correction = |p: usize| match self.blocks.free_index[p] {
+            NONE => Vec3::zeros(),
+            k => Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]),
+        };
+        let mut curvature: Real = self
+            .blocks
+            .free_particles
+            .iter()
+            .map(|&p| (scene.masses()[p] + h * scene.drag()) * correction(p).norm_squared())
+            .sum();
+        for link in scene.links() {
+            let Some(e) = spring::eval(link, &self.y[link.a], &self.y[link.b]) else {
+                continue;
+            };
+            let mut block = spring::stiffness(link, &e.u, e.len, false) * (h * h);
+            if link.c > 0.0 {
+                block += outer(&e.u) * (h * link.c);
+            }
+            let d = correction(link.a) - correction(link.b);
+            curvature += d.dot(&(block * d));
+        }
+        curvature
     }
 
     /// Largest component of the correction in `rhs`.
