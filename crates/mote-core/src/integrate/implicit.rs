@@ -82,7 +82,7 @@ impl Integrator for BackwardEuler {
         let newton = self.workspace.prepare(scene, self.options);
         let (x, v) = (state.positions(), state.velocities());
         let step = state.step() + 1;
-        let solve = newton.solve(scene, x, v, dt, state.time() + dt, step)?;
+        let stats = newton.solve(scene, x, v, dt, state.time() + dt, step)?;
         out.advance_from(state, dt);
         let w = newton.velocity();
         let (xo, vo) = out.parts_mut();
@@ -91,7 +91,7 @@ impl Integrator for BackwardEuler {
             xo[i] = x[i] + w[i] * dt;
         }
         check_finite(out)?;
-        Ok(solve.stats)
+        Ok(stats)
     }
 }
 
@@ -140,7 +140,7 @@ impl Integrator for ImplicitMidpoint {
         let newton = self.workspace.prepare(scene, self.options);
         let (x, v) = (state.positions(), state.velocities());
         let step = state.step() + 1;
-        let solve = newton.solve(scene, x, v, 0.5 * dt, state.time() + 0.5 * dt, step)?;
+        let stats = newton.solve(scene, x, v, 0.5 * dt, state.time() + 0.5 * dt, step)?;
         out.advance_from(state, dt);
         let w = newton.velocity();
         let (xo, vo) = out.parts_mut();
@@ -149,6 +149,6 @@ impl Integrator for ImplicitMidpoint {
             xo[i] = x[i] + w[i] * dt;
         }
         check_finite(out)?;
-        Ok(solve.stats)
+        Ok(stats)
     }
 }

@@ -180,11 +180,6 @@ pub(crate) struct NewtonSolver {
     fd_f1: Vec<Vec3>,
 }
 
-/// What a solve produced: `w` is in [`NewtonSolver::velocity`].
-pub(crate) struct Solve {
-    pub stats: StepStats,
-}
-
 impl NewtonSolver {
     pub fn new(scene: &Scene, options: NewtonOptions) -> Self {
         let blocks = BlockMatrix::new(scene);
@@ -252,7 +247,7 @@ impl NewtonSolver {
         &self.w
     }
 
-    /// Solves `M (w - v) = h f(x + h w, w)` at time `t` for `w`.
+    /// Solves `M (w - v) = h f(x + h w, w)` at time `t` for `w` (then in [`Self::velocity`]).
     pub fn solve(
         &mut self,
         scene: &Scene,
@@ -261,7 +256,7 @@ impl NewtonSolver {
         h: Real,
         t: Real,
         step: u64,
-    ) -> Result<Solve, StepError> {
+    ) -> Result<StepStats, StepError> {
         let mut stats = StepStats {
             steps: 1,
             ..Default::default()
@@ -334,7 +329,7 @@ impl NewtonSolver {
                 residual: stats.residual,
             });
         }
-        Ok(Solve { stats })
+        Ok(stats)
     }
 
     /// Makes the last trial the current iterate.
