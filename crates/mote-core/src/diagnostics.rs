@@ -89,12 +89,23 @@ pub struct StepStats {
     pub residual: Real,
     /// Whether every Newton solve reached its tolerance (true for explicit methods).
     pub converged: bool,
+    /// Time-of-impact queries of the collision pass: one per particle, collider and cast
+    /// (0 in a scene without colliders).
+    pub time_of_impact_queries: u64,
+    /// Impacts a collider responded to (the particle was approaching the surface).
+    pub contacts: u64,
+    /// Pieces of particle motion after a hit: one per hit handled.
+    pub collision_substeps: u64,
+    /// Particles projected out of a collider they were inside.
+    pub push_outs: u64,
     /// Time spent assembling Newton matrices.
     pub assembly_time: Duration,
     /// Time spent in numeric factorisations.
     pub factorization_time: Duration,
     /// Time spent in linear solves (triangular solves or conjugate gradients).
     pub solve_time: Duration,
+    /// Time spent in the collision pass.
+    pub collision_time: Duration,
 }
 
 impl StepStats {
@@ -126,10 +137,15 @@ impl AddAssign for StepStats {
         self.linear_iterations += o.linear_iterations;
         self.newton_iterations += o.newton_iterations;
         self.line_search_backtracks += o.line_search_backtracks;
+        self.time_of_impact_queries += o.time_of_impact_queries;
+        self.contacts += o.contacts;
+        self.collision_substeps += o.collision_substeps;
+        self.push_outs += o.push_outs;
         self.residual = o.residual;
         self.converged = converged;
         self.assembly_time += o.assembly_time;
         self.factorization_time += o.factorization_time;
         self.solve_time += o.solve_time;
+        self.collision_time += o.collision_time;
     }
 }

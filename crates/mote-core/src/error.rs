@@ -97,6 +97,23 @@ pub enum SceneError {
         /// The value given (the first offending component for a vector).
         value: Real,
     },
+    /// A particle's radius is negative or not finite.
+    InvalidRadius {
+        /// Index the particle has (or would have had).
+        particle: usize,
+        /// The radius given \[m\].
+        radius: Real,
+    },
+    /// A collider's placement, motion or material is invalid (restitution outside \[0, 1\],
+    /// negative friction, a non-finite position or velocity).
+    InvalidCollider {
+        /// Index the collider has (or would have had).
+        collider: usize,
+        /// The offending parameter (`"restitution"`, `"friction"`, `"velocity"`, …).
+        parameter: &'static str,
+        /// The value given (the first offending component for a vector).
+        value: Real,
+    },
     /// A user force declared a coupling with a particle that does not exist.
     ForceParticleOutOfRange {
         /// Index of the user force.
@@ -153,6 +170,22 @@ impl fmt::Display for SceneError {
             ),
             SceneError::InvalidParameter { name, value } => {
                 write!(f, "{name}: invalid value {value}")
+            }
+            SceneError::InvalidRadius { particle, radius } => write!(
+                f,
+                "particles[{particle}]: radius must be finite and >= 0, got {radius}"
+            ),
+            SceneError::InvalidCollider {
+                collider,
+                parameter,
+                value,
+            } => {
+                let rule = match parameter {
+                    "restitution" => "must be in [0, 1]",
+                    "friction" => "must be finite and >= 0",
+                    _ => "must be finite",
+                };
+                write!(f, "colliders[{collider}]: {parameter} {rule}, got {value}")
             }
             SceneError::ForceParticleOutOfRange {
                 force,

@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+pub mod collision;
 pub mod diagnostics;
 pub mod error;
 pub mod forces;
@@ -16,6 +17,7 @@ pub mod scene;
 pub mod simulation;
 pub mod state;
 
+pub use collision::{Collider, Material, Response, Shape, ShapeError};
 pub use diagnostics::{Energy, StepStats};
 pub use error::{ForceError, Quantity, SceneError, StepError};
 pub use forces::{Coupling, Force, Jacobian};

@@ -6,6 +6,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use crate::collision::{Collider, CollisionPass};
 use crate::error::{Quantity, SceneError};
 use crate::forces::{Coupling, Force};
 use crate::math::{Real, Vec3};
@@ -29,6 +30,9 @@ pub struct Particle {
     pub mass: Real,
     /// A pinned particle has inverse mass 0: forces do not move it.
     pub pinned: bool,
+    /// Radius \[m\] for collisions (a ball touches a collider at this distance); `None`
+    /// takes the scene's [`Scene::set_particle_radius`] (default 0: a point).
+    pub radius: Option<Real>,
 }
 
 impl Particle {
@@ -39,6 +43,7 @@ impl Particle {
             velocity: Vec3::zeros(),
             mass: 1.0,
             pinned: false,
+            radius: None,
         }
     }
 
@@ -57,6 +62,12 @@ impl Particle {
     /// Pins the particle (inverse mass 0).
     pub fn pinned(mut self) -> Self {
         self.pinned = true;
+        self
+    }
+
+    /// Sets the particle's own collision radius \[m\] (>= 0).
+    pub fn with_radius(mut self, radius: Real) -> Self {
+        self.radius = Some(radius);
         self
     }
 }
@@ -156,6 +167,11 @@ pub struct Scene {
     inv_mass: Vec<Real>,
     links: Vec<Link>,
     forces: Vec<Arc<dyn Force>>,
+    /// Per particle: its own collision radius, if it has one.
+    own_radius: Vec<Option<Real>>,
+    /// Collision radius of particles without their own.
+    default_radius: Real,
+    collision: CollisionPass,
     /// Changes whenever the scene changes; integrators rebuild their workspace when it does.
     revision: u64,
 }
@@ -178,6 +194,9 @@ impl Scene {
             inv_mass: Vec::new(),
             links: Vec::new(),
             forces: Vec::new(),
+            own_radius: Vec::new(),
+            default_radius: 0.0,
+            collision: CollisionPass::default(),
             revision: next_revision(),
         }
     }
@@ -241,6 +260,11 @@ impl Scene {
                     return Err(SceneError::NonFiniteParticle { particle, quantity });
                 }
             }
+            if let Some(radius) = p.radius {
+                if !(radius.is_finite() && radius >= 0.0) {
+                    return Err(SceneError::InvalidRadius { particle, radius });
+                }
+            }
         }
         for p in &particles {
             self.x0.push(p.position);
@@ -248,6 +272,7 @@ impl Scene {
             self.mass.push(p.mass);
             self.inv_mass
                 .push(if p.pinned { 0.0 } else { 1.0 / p.mass });
+            self.own_radius.push(p.radius);
         }
         self.touch();
         Ok(start..self.x0.len())
@@ -341,6 +366,71 @@ impl Scene {
         self.forces.push(Arc::new(force));
         self.touch();
         Ok(index)
+    }
+
+    /// Sets the collision radius \[m\] (>= 0) of every particle that has none of its own
+    /// ([`Particle::with_radius`]), now and added later.
+    pub fn set_particle_radius(&mut self, radius: Real) -> Result<(), SceneError> {
+        if !(radius.is_finite() && radius >= 0.0) {
+            return Err(SceneError::InvalidParameter {
+                name: "particle radius",
+                value: radius,
+            });
+        }
+        self.default_radius = radius;
+        self.touch();
+        Ok(())
+    }
+
+    /// Adds a collider and returns its index.
+    ///
+    /// ```
+    /// use mote_core::{Collider, Material, Particle, Scene, Shape, Vec3};
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let mut scene = Scene::new();
+    /// scene.add_collider(
+    ///     Collider::new(Shape::half_space(Vec3::y(), 0.0)?).with_material(Material::elastic()),
+    /// )?;
+    /// assert_eq!(scene.collider_count(), 1);
+    /// # Ok(()) }
+    /// ```
+    pub fn add_collider(&mut self, collider: Collider) -> Result<usize, SceneError> {
+        Ok(self.add_colliders([collider])?.start)
+    }
+
+    /// Adds colliders, all or none: if one is invalid the scene is unchanged.
+    /// Returns the range of their indices.
+    pub fn add_colliders(
+        &mut self,
+        colliders: impl IntoIterator<Item = Collider>,
+    ) -> Result<std::ops::Range<usize>, SceneError> {
+        let start = self.collision.colliders().len();
+        let colliders: Vec<Collider> = colliders.into_iter().collect();
+        for (offset, c) in colliders.iter().enumerate() {
+            c.validate(start + offset)?;
+        }
+        self.collision.extend(colliders);
+        self.touch();
+        Ok(start..self.collision.colliders().len())
+    }
+
+    /// The colliders.
+    pub fn colliders(&self) -> &[Collider] {
+        self.collision.colliders()
+    }
+
+    /// Number of colliders.
+    pub fn collider_count(&self) -> usize {
+        self.collision.colliders().len()
+    }
+
+    /// The collision radius of particle `i` \[m\] (0: a point).
+    pub fn radius(&self, i: usize) -> Real {
+        self.own_radius[i].unwrap_or(self.default_radius)
+    }
+
+    pub(crate) fn collision(&self) -> &CollisionPass {
+        &self.collision
     }
 
     fn check_particle(&self, particle: usize) -> Result<(), SceneError> {

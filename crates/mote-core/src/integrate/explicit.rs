@@ -7,7 +7,7 @@ use crate::math::{Real, Vec3};
 use crate::scene::Scene;
 use crate::state::State;
 
-use super::{Integrator, check_finite, check_step, force_failure, next_stamp};
+use super::{Integrator, check_step, finish_step, force_failure, next_stamp};
 
 /// Acceleration `f/m` from force and inverse mass; exactly zero for a pinned particle, even
 /// when the force on it has overflowed (so only free particles can report divergence).
@@ -83,8 +83,9 @@ impl Integrator for ForwardEuler {
             xo[i] = x[i] + v[i] * dt;
             vo[i] = v[i] + accel(&f[i], scene.inverse_masses()[i]) * dt;
         }
-        check_finite(out)?;
-        Ok(StepStats::explicit(1))
+        let mut stats = StepStats::explicit(1);
+        finish_step(scene, state, out, dt, &mut stats)?;
+        Ok(stats)
     }
 }
 
@@ -132,8 +133,9 @@ impl Integrator for SymplecticEuler {
             vo[i] = v[i] + accel(&f[i], scene.inverse_masses()[i]) * dt;
             xo[i] = x[i] + vo[i] * dt;
         }
-        check_finite(out)?;
-        Ok(StepStats::explicit(1))
+        let mut stats = StepStats::explicit(1);
+        finish_step(scene, state, out, dt, &mut stats)?;
+        Ok(stats)
     }
 }
 
@@ -208,10 +210,14 @@ impl Integrator for VelocityVerlet {
                 vo[i] += accel(&f[i], w[i]) * half;
             }
         }
-        check_finite(out)?;
-        out.stamp = next_stamp();
-        self.cached = out.stamp;
-        Ok(StepStats::explicit(evaluations))
+        let mut stats = StepStats::explicit(evaluations);
+        // The force at the end of the step is kept for the next one, unless a collision
+        // moved the particles it was evaluated at.
+        if !finish_step(scene, state, out, dt, &mut stats)? {
+            out.stamp = next_stamp();
+            self.cached = out.stamp;
+        }
+        Ok(stats)
     }
 }
 
@@ -291,7 +297,8 @@ impl Integrator for Rk4 {
             xo[i] = x[i] + xo[i] * sixth;
             vo[i] = v[i] + vo[i] * sixth;
         }
-        check_finite(out)?;
-        Ok(StepStats::explicit(4))
+        let mut stats = StepStats::explicit(4);
+        finish_step(scene, state, out, dt, &mut stats)?;
+        Ok(stats)
     }
 }

@@ -8,7 +8,7 @@ use crate::scene::Scene;
 use crate::state::State;
 
 use super::newton::{NewtonOptions, NewtonSolver};
-use super::{Integrator, check_finite, check_step};
+use super::{Integrator, check_step, finish_step};
 
 /// The Newton workspace, built for one scene when first needed.
 #[derive(Debug, Default)]
@@ -90,7 +90,8 @@ impl Integrator for BackwardEuler {
             vo[i] = w[i];
             xo[i] = x[i] + w[i] * dt;
         }
-        check_finite(out)?;
+        let mut stats = stats;
+        finish_step(scene, state, out, dt, &mut stats)?;
         Ok(stats)
     }
 }
@@ -148,7 +149,8 @@ impl Integrator for ImplicitMidpoint {
             vo[i] = w[i] * 2.0 - v[i];
             xo[i] = x[i] + w[i] * dt;
         }
-        check_finite(out)?;
+        let mut stats = stats;
+        finish_step(scene, state, out, dt, &mut stats)?;
         Ok(stats)
     }
 }

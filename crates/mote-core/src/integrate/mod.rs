@@ -69,6 +69,20 @@ pub(crate) fn check_step(scene: &Scene, state: &State, dt: Real) -> Result<(), S
     scene.check_state(state)
 }
 
+/// Ends a step: the check for non-finite values (which must not reach the collision queries),
+/// then the collision pass (only when the scene has colliders). Returns whether the
+/// collision pass changed `out`.
+pub(crate) fn finish_step(
+    scene: &Scene,
+    state: &State,
+    out: &mut State,
+    dt: Real,
+    stats: &mut StepStats,
+) -> Result<bool, StepError> {
+    check_finite(out)?;
+    Ok(!scene.collision().is_empty() && crate::collision::resolve(scene, state, out, dt, stats))
+}
+
 /// Fails with [`StepError::Diverged`] if `out` has a non-finite value.
 pub(crate) fn check_finite(out: &State) -> Result<(), StepError> {
     match out.first_non_finite() {

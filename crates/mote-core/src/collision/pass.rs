@@ -1,0 +1,438 @@
+//! The collision pass run after every step of a scene with colliders (see the module docs of
+//! [`crate::collision`]).
+
+use std::time::Instant;
+
+use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+use parry3d_f64::math::{Pose, Vector};
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
+use parry3d_f64::query::{self, Ray, ShapeCastOptions};
+use parry3d_f64::shape::Ball;
+
+use super::shape::Interior;
+use super::{Collider, MAX_HITS, Response, SKIN, glam, nalgebra};
+use crate::diagnostics::StepStats;
+use crate::math::{Real, Vec3};
+use crate::scene::Scene;
+use crate::state::State;
+
+/// Static bounded colliders beyond which candidates come from a bounding-volume hierarchy.
+const BVH_THRESHOLD: usize = 8;
+
+/// The scene's colliders, sorted for candidate search: kinematic and unbounded ones (every
+/// particle tests them), and static bounded ones (by box: a list or a hierarchy).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct CollisionPass {
+    colliders: Vec<Collider>,
+    /// Kinematic or unbounded (half-space, …) colliders.
+    always: Vec<usize>,
+    /// Static bounded colliders and their world boxes.
+    bounded: Vec<usize>,
+    boxes: Vec<Aabb>,
+    bvh: Option<Bvh>,
+}
+
+/// The earliest hit along a particle's motion.
+#[derive(Debug, Clone, Copy)]
+struct Hit {
+    collider: usize,
+    /// Fraction of the cast segment at the hit.
+    s: Real,
+    /// Outward normal (world).
+    normal: Vec3,
+    /// The particle's position at the hit (world), on the surface.
+    point: Vec3,
+    /// The particle started the segment inside (or overlapping) the collider.
+    inside: bool,
+}
+
+impl CollisionPass {
+    pub fn colliders(&self) -> &[Collider] {
+        &self.colliders
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.colliders.is_empty()
+    }
+
+    /// Adds colliders (already validated) and rebuilds the candidate index.
+    pub fn extend(&mut self, colliders: impl IntoIterator<Item = Collider>) {
+        self.colliders.extend(colliders);
+        self.always.clear();
+        self.bounded.clear();
+        self.boxes.clear();
+        for (i, c) in self.colliders.iter().enumerate() {
+            let aabb = c.shape.shape.compute_aabb(&c.pose_at(0.0));
+            let finite = aabb.mins.is_finite() && aabb.maxs.is_finite();
+            if c.is_kinematic() || !finite {
+                self.always.push(i);
+            } else {
+                self.bounded.push(i);
+                self.boxes.push(aabb);
+            }
+        }
+        self.bvh = (self.bounded.len() > BVH_THRESHOLD)
+            .then(|| Bvh::from_leaves(BvhBuildStrategy::Binned, &self.boxes));
+    }
+
+    /// Calls `f` with every collider whose box meets `aabb`, and every kinematic or unbounded one.
+    #[inline]
+    fn candidates(&self, aabb: &Aabb, mut f: impl FnMut(usize)) {
+        self.always.iter().for_each(|&c| f(c));
+        match &self.bvh {
+            Some(bvh) => bvh
+                .intersect_aabb(aabb)
+                .for_each(|leaf| f(self.bounded[leaf as usize])),
+            None => {
+                for (k, b) in self.boxes.iter().enumerate() {
+                    if b.intersects(aabb) {
+                        f(self.bounded[k]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Casts particle motion `x0 -> x1` (times `ta -> tb`, radius `r`) against collider `c`.
+    fn cast(&self, c: usize, x0: &Vec3, x1: &Vec3, ta: Real, tb: Real, r: Real) -> Option<Hit> {
+        let collider = &self.colliders[c];
+        let shape = &*collider.shape.shape;
+        let interior = collider.shape.interior;
+        let pa = collider.pose_at(ta);
+        let pb = if collider.is_kinematic() {
+            collider.pose_at(tb)
+        } else {
+            pa
+        };
+        let p0 = pa.inverse_transform_point(glam(x0));
+        let d = pb.inverse_transform_point(glam(x1)) - p0;
+        if interior == Interior::BelowHeightField && below_height_field(shape, p0) {
+            return Some(Hit {
+                collider: c,
+                s: 0.0,
+                normal: Vec3::zeros(),
+                point: *x0,
+                inside: true,
+            });
+        }
+        let (s, local_normal, inside) = if r == 0.0 {
+            let solid = interior == Interior::Solid;
+            let hit = shape.cast_local_ray_and_get_normal(&Ray::new(p0, d), 1.0, solid)?;
+            let inside = solid && hit.time_of_impact == 0.0;
+            (hit.time_of_impact, hit.normal, inside)
+        } else {
+            let options = ShapeCastOptions {
+                max_time_of_impact: 1.0,
+                target_distance: 0.0,
+                stop_at_penetration: true,
+                compute_impact_geometry_on_penetration: true,
+            };
+            let ball = Ball::new(r);
+            let hit = query::cast_shapes(
+                &Pose::IDENTITY,
+                Vector::ZERO,
+                shape,
+                &Pose::from_translation(p0),
+                d,
+                &ball,
+                options,
+            )
+            .ok()??;
+            let inside = hit.time_of_impact == 0.0;
+            (hit.time_of_impact, hit.normal1, inside)
+        };
+        let t = ta + s * (tb - ta);
+        let pose = if collider.is_kinematic() {
+            collider.pose_at(t)
+        } else {
+            pa
+        };
+        let mut normal = nalgebra(pose.rotation * local_normal);
+        // An open surface or a height field seen from either side: the normal faces the particle.
+        if interior != Interior::Solid && normal.dot(&nalgebra(pose.rotation * d)) > 0.0 {
+            normal = -normal;
+        }
+        let point = nalgebra(pose.transform_point(p0 + d * s));
+        Some(Hit {
+            collider: c,
+            s,
+            normal,
+            point,
+            inside,
+        })
+    }
+
+    /// Where a particle at `x` (radius `r`, time `t`) inside or overlapping collider `c` must
+    /// go, and the outward normal there; `None` if it is outside.
+    fn push_out(&self, c: usize, x: &Vec3, t: Real, r: Real) -> Option<(Vec3, Vec3)> {
+        let collider = &self.colliders[c];
+        let shape = &*collider.shape.shape;
+        let pose = collider.pose_at(t);
+        let p = pose.inverse_transform_point(glam(x));
+        let proj = shape.project_local_point(p, false);
+        let inside = match collider.shape.interior {
+            Interior::Solid => shape.project_local_point(p, true).is_inside,
+            Interior::TwoSided => false,
+            Interior::BelowHeightField => below_height_field(shape, p),
+        };
+        let offset = proj.point - p;
+        let distance = offset.length();
+        let normal = if inside {
+            if distance > 0.0 {
+                offset / distance
+            } else {
+                feature_normal(shape, p)?
+            }
+        } else if distance < r && distance > 0.0 {
+            -offset / distance
+        } else {
+            return None;
+        };
+        let target = proj.point + normal * (r + SKIN);
+        Some((
+            nalgebra(pose.transform_point(target)),
+            nalgebra(pose.rotation * normal),
+        ))
+    }
+}
+
+/// Whether local point `p` is below the surface of a height field.
+fn below_height_field(shape: &dyn parry3d_f64::shape::Shape, p: Vector) -> bool {
+    let top = shape.compute_local_aabb().maxs.y;
+    if p.y > top {
+        return false;
+    }
+    let from = Vector::new(p.x, top + 1.0, p.z);
+    let down = Ray::new(from, Vector::new(0.0, -1.0, 0.0));
+    match shape.cast_local_ray(&down, Real::MAX, false) {
+        Some(toi) => p.y < from.y - toi,
+        None => false,
+    }
+}
+
+/// The outward normal of a shape at a point on its boundary.
+fn feature_normal(shape: &dyn parry3d_f64::shape::Shape, p: Vector) -> Option<Vector> {
+    let (proj, feature) = shape.project_local_point_and_get_feature(p);
+    shape.feature_normal_at_point(0, feature, proj.point)
+}
+
+/// The material's response to the relative velocity `v` at a surface with outward normal `n`,
+/// `v . n < 0`.
+#[inline]
+fn respond(response: Response, friction: Real, v: &Vec3, n: &Vec3) -> Vec3 {
+    let e = match response {
+        Response::Sticky => return Vec3::zeros(),
+        Response::Restitution(e) => e,
+    };
+    let vn = v.dot(n);
+    let vt = v - n * vn;
+    apply_friction(&vt, friction, (1.0 + e) * vn.abs()) - n * (e * vn)
+}
+
+/// Coulomb friction on tangential velocity `vt` for a normal velocity change `dvn` >= 0
+/// (Bridson, Fedkiw and Anderson 2002): `max(0, 1 - mu dvn / |vt|) vt`.
+#[inline]
+fn apply_friction(vt: &Vec3, mu: Real, dvn: Real) -> Vec3 {
+    if mu == 0.0 {
+        return *vt;
+    }
+    let speed = vt.norm();
+    if speed == 0.0 {
+        return *vt;
+    }
+    vt * (1.0 - mu * dvn / speed).max(0.0)
+}
+
+/// Resolves the collisions of the step `state -> out` of length `dt`; returns whether any
+/// particle was changed.
+pub(crate) fn resolve(
+    scene: &Scene,
+    state: &State,
+    out: &mut State,
+    dt: Real,
+    stats: &mut StepStats,
+) -> bool {
+    let started = Instant::now();
+    let pass = scene.collision();
+    let (x, v) = (state.positions(), state.velocities());
+    let inv = scene.inverse_masses();
+    let t0 = state.time();
+    let static_only = pass
+        .always
+        .iter()
+        .all(|&c| !pass.colliders[c].is_kinematic());
+    let mut touched = false;
+    let (xo, vo) = out.parts_mut();
+    for i in 0..x.len() {
+        if inv[i] == 0.0 || (static_only && x[i] == xo[i]) {
+            continue;
+        }
+        let r = scene.radius(i);
+        let motion = Motion {
+            x0: x[i],
+            v0: v[i],
+            x1: xo[i],
+            v1: vo[i],
+        };
+        if let Some(m) = pass.resolve_particle(motion, r, t0, dt, stats) {
+            xo[i] = m.x1;
+            vo[i] = m.v1;
+            touched = true;
+        }
+    }
+    stats.collision_time += started.elapsed();
+    touched
+}
+
+/// A particle's motion over what remains of a step: from `(x0, v0)` to `(x1, v1)`.
+#[derive(Debug, Clone, Copy)]
+struct Motion {
+    x0: Vec3,
+    v0: Vec3,
+    x1: Vec3,
+    v1: Vec3,
+}
+
+impl CollisionPass {
+    /// The earliest hit of motion `x0 -> x1` between times `ta` and `tb`.
+    fn earliest(
+        &self,
+        m: &Motion,
+        r: Real,
+        ta: Real,
+        tb: Real,
+        stats: &mut StepStats,
+    ) -> Option<Hit> {
+        let mut aabb = Aabb::from_points([glam(&m.x0), glam(&m.x1)]);
+        aabb.loosen(r + 2.0 * SKIN);
+        let mut best: Option<Hit> = None;
+        self.candidates(&aabb, |c| {
+            stats.time_of_impact_queries += 1;
+            if let Some(hit) = self.cast(c, &m.x0, &m.x1, ta, tb, r) {
+                if best.is_none_or(|b| hit.s < b.s) {
+                    best = Some(hit);
+                }
+            }
+        });
+        best
+    }
+
+    /// Resolves one particle's collisions; `Some` with its end of step if anything changed.
+    fn resolve_particle(
+        &self,
+        mut m: Motion,
+        r: Real,
+        t0: Real,
+        dt: Real,
+        stats: &mut StepStats,
+    ) -> Option<Motion> {
+        let mut changed = false;
+        // Fraction of the step already done.
+        let mut f0 = 0.0;
+        for _ in 0..MAX_HITS {
+            let ta = t0 + f0 * dt;
+            let tb = t0 + dt;
+            let Some(hit) = self.earliest(&m, r, ta, tb, stats) else {
+                return changed.then_some(m);
+            };
+            changed = true;
+            stats.collision_substeps += 1;
+            let collider = &self.colliders[hit.collider];
+            if hit.inside {
+                // Started inside: project out and remove the inward normal velocity.
+                let Some((target, n)) = self.push_out(hit.collider, &m.x0, ta, r) else {
+                    // On the boundary: nothing to move; nudge it out along the hit normal.
+                    let shift = hit.normal * SKIN;
+                    m.x0 += shift;
+                    m.x1 += shift;
+                    continue;
+                };
+                stats.push_outs += 1;
+                let shift = target - m.x0;
+                m.x0 += shift;
+                m.x1 += shift;
+                let vn = (m.v0 - collider.surface_velocity(&m.x0, ta)).dot(&n);
+                if vn < 0.0 {
+                    m.v0 -= n * vn;
+                    m.v1 -= n * vn;
+                }
+                continue;
+            }
+            let n = hit.normal;
+            let fc = f0 + hit.s * (1.0 - f0);
+            let tc = t0 + fc * dt;
+            let vc = m.v0 + (m.v1 - m.v0) * hit.s;
+            let u = collider.surface_velocity(&hit.point, tc);
+            let rel = vc - u;
+            let material = collider.material;
+            let vc_new = if rel.dot(&n) < 0.0 {
+                stats.contacts += 1;
+                u + respond(material.response, material.friction, &rel, &n)
+            } else {
+                vc
+            };
+            let rest = (1.0 - fc) * dt;
+            let mut v_end = if material.response == Response::Sticky {
+                u
+            } else {
+                vc_new + (m.v1 - m.v0) * (1.0 - hit.s)
+            };
+            // Resting and sliding contact: the rest of the step would still end at or inside
+            // the surface, so remove the inward normal velocity (no restitution) with friction.
+            let end_rel = v_end - u;
+            let end_n = end_rel.dot(&n);
+            if end_n < 0.0 && (vc_new + v_end - u * 2.0).dot(&n) <= 0.0 {
+                let tangential = end_rel - n * end_n;
+                v_end = u + apply_friction(&tangential, material.friction, -end_n);
+            }
+            m.x0 = hit.point + n * SKIN;
+            m.v0 = vc_new;
+            m.x1 = m.x0 + (vc_new + v_end) * (0.5 * rest);
+            m.v1 = v_end;
+            f0 = fc;
+        }
+        // Out of hits: project out of anything still containing the end point.
+        let end = t0 + dt;
+        let mut aabb = Aabb::from_points([glam(&m.x1)]);
+        aabb.loosen(r + 2.0 * SKIN);
+        self.candidates(&aabb, |c| {
+            if let Some((target, n)) = self.push_out(c, &m.x1, end, r) {
+                stats.push_outs += 1;
+                m.x1 = target;
+                let vn = (m.v1 - self.colliders[c].surface_velocity(&m.x1, end)).dot(&n);
+                if vn < 0.0 {
+                    m.v1 -= n * vn;
+                }
+            }
+        });
+        Some(m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn response_laws() {
+        let n = Vec3::y();
+        let v = Vec3::new(3.0, -2.0, 0.0);
+        assert_eq!(respond(Response::Sticky, 0.5, &v, &n), Vec3::zeros());
+        assert_eq!(
+            respond(Response::Restitution(0.0), 0.0, &v, &n),
+            Vec3::new(3.0, 0.0, 0.0)
+        );
+        assert_eq!(
+            respond(Response::Restitution(1.0), 0.0, &v, &n),
+            Vec3::new(3.0, 2.0, 0.0)
+        );
+        let half = respond(Response::Restitution(0.5), 0.0, &v, &n);
+        assert!((half - Vec3::new(3.0, 1.0, 0.0)).norm() < 1e-15);
+        // Friction: |dv_n| = (1 + e)|v_n| = 2 with mu = 0.5 takes 1 m/s off |v_t| = 3.
+        let rough = respond(Response::Restitution(0.0), 0.5, &v, &n);
+        assert!((rough - Vec3::new(2.0, 0.0, 0.0)).norm() < 1e-15);
+        // Enough friction stops the tangential motion and no more.
+        let stuck = respond(Response::Restitution(0.0), 10.0, &v, &n);
+        assert_eq!(stuck, Vec3::zeros());
+    }
+}

@@ -1,0 +1,487 @@
+//! Collider shapes: parry3d shapes, validated when built, with a rule for what "inside" means.
+
+use std::fmt;
+use std::path::Path;
+
+use parry3d_f64::math::{Pose, Vector};
+use parry3d_f64::shape::{SharedShape, TriMeshFlags};
+use parry3d_f64::utils::Array2;
+
+use super::{glam, rotation};
+use crate::math::{Real, Vec3};
+
+/// A shape was refused when built. Each variant names the shape and the culprit.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ShapeError {
+    /// A parameter is not finite.
+    NonFinite {
+        /// The shape (`"sphere"`, `"box"`, …).
+        shape: &'static str,
+        /// The parameter (`"radius"`, `"vertices[3]"`, …).
+        parameter: String,
+    },
+    /// A length that must be positive is not.
+    NotPositive {
+        /// The shape.
+        shape: &'static str,
+        /// The parameter.
+        parameter: &'static str,
+        /// The value given \[m\].
+        value: Real,
+    },
+    /// A triangle refers to a vertex that does not exist.
+    IndexOutOfRange {
+        /// The triangle.
+        triangle: usize,
+        /// The vertex index given.
+        index: usize,
+        /// Number of vertices.
+        vertex_count: usize,
+    },
+    /// The geometry cannot make the shape: no triangles, a triangle of zero area, fewer than
+    /// four points not all in one plane for a convex hull, a height field smaller than 2x2, a
+    /// compound with no parts, an inconsistently oriented closed mesh, ….
+    Degenerate {
+        /// The shape.
+        shape: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// An OBJ file could not be read.
+    Obj {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+impl fmt::Display for ShapeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ShapeError::NonFinite { shape, parameter } => {
+                write!(f, "{shape}: {parameter} is not finite")
+            }
+            ShapeError::NotPositive {
+                shape,
+                parameter,
+                value,
+            } => write!(f, "{shape}: {parameter} must be > 0, got {value}"),
+            ShapeError::IndexOutOfRange {
+                triangle,
+                index,
+                vertex_count,
+            } => write!(
+                f,
+                "triangle mesh: triangles[{triangle}] refers to vertex {index}, but there are {vertex_count} vertices"
+            ),
+            ShapeError::Degenerate { shape, reason } => write!(f, "{shape}: {reason}"),
+            ShapeError::Obj { path, reason } => write!(f, "OBJ file {path}: {reason}"),
+        }
+    }
+}
+
+impl std::error::Error for ShapeError {}
+
+/// What "inside" means for a shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Interior {
+    /// A closed solid: convex shapes, half-spaces, closed meshes, compounds of these.
+    Solid,
+    /// An open surface with two sides and no inside (an open triangle mesh).
+    TwoSided,
+    /// Below the surface of a height field (local `-y`).
+    BelowHeightField,
+}
+
+/// The shape of a collider, in its own frame (the collider's pose places it).
+///
+/// ```
+/// use mote_core::{Shape, Vec3};
+/// # fn main() -> Result<(), mote_core::ShapeError> {
+/// let ground = Shape::half_space(Vec3::y(), 0.0)?;
+/// let ball = Shape::sphere(0.5)?;
+/// let crate_ = Shape::cuboid(Vec3::new(1.0, 0.5, 0.5))?;
+/// # let _ = (ground, ball, crate_);
+/// # Ok(()) }
+/// ```
+#[derive(Clone)]
+pub struct Shape {
+    pub(crate) shape: SharedShape,
+    /// Where the parry shape sits in the shape's frame (a half-space's offset).
+    pub(crate) local: Pose,
+    pub(crate) interior: Interior,
+    kind: &'static str,
+}
+
+impl fmt::Debug for Shape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Shape({}, {:?})", self.kind, self.interior)
+    }
+}
+
+fn finite(shape: &'static str, parameter: &str, v: &[Real]) -> Result<(), ShapeError> {
+    if v.iter().all(|c| c.is_finite()) {
+        Ok(())
+    } else {
+        Err(ShapeError::NonFinite {
+            shape,
+            parameter: parameter.to_string(),
+        })
+    }
+}
+
+fn positive(shape: &'static str, parameter: &'static str, value: Real) -> Result<(), ShapeError> {
+    finite(shape, parameter, &[value])?;
+    if value > 0.0 {
+        Ok(())
+    } else {
+        Err(ShapeError::NotPositive {
+            shape,
+            parameter,
+            value,
+        })
+    }
+}
+
+fn degenerate(shape: &'static str, reason: impl Into<String>) -> ShapeError {
+    ShapeError::Degenerate {
+        shape,
+        reason: reason.into(),
+    }
+}
+
+impl Shape {
+    fn solid(kind: &'static str, shape: SharedShape) -> Self {
+        Shape {
+            shape,
+            local: Pose::identity(),
+            interior: Interior::Solid,
+            kind,
+        }
+    }
+
+    /// The name of the kind of shape (`"sphere"`, `"triangle mesh"`, …).
+    pub fn kind(&self) -> &'static str {
+        self.kind
+    }
+
+    /// Whether the shape has an inside (closed solids and height fields do; an open mesh is
+    /// a two-sided surface).
+    pub fn has_interior(&self) -> bool {
+        self.interior != Interior::TwoSided
+    }
+
+    /// The half-space `n . x <= offset` with outward normal `n` (normalised here): the ground
+    /// is `half_space(Vec3::y(), 0.0)`.
+    pub fn half_space(normal: Vec3, offset: Real) -> Result<Self, ShapeError> {
+        finite("half-space", "normal", normal.as_slice())?;
+        finite("half-space", "offset", &[offset])?;
+        let norm = normal.norm();
+        if norm == 0.0 {
+            return Err(degenerate("half-space", "normal is zero"));
+        }
+        // parry's half-space passes through its frame's origin: shift it by the offset.
+        let n = normal / norm;
+        let mut plane = Shape::solid("half-space", SharedShape::halfspace(glam(&n)));
+        plane.local = Pose::from_translation(glam(&(n * offset)));
+        Ok(plane)
+    }
+
+    /// A sphere of `radius` \[m\] centred on the collider's origin.
+    pub fn sphere(radius: Real) -> Result<Self, ShapeError> {
+        positive("sphere", "radius", radius)?;
+        Ok(Shape::solid("sphere", SharedShape::ball(radius)))
+    }
+
+    /// A box with `half_extents` \[m\] along the collider's axes.
+    pub fn cuboid(half_extents: Vec3) -> Result<Self, ShapeError> {
+        for (c, name) in
+            half_extents
+                .iter()
+                .zip(["half_extents.x", "half_extents.y", "half_extents.z"])
+        {
+            positive("box", name, *c)?;
+        }
+        Ok(Shape::solid(
+            "box",
+            SharedShape::cuboid(half_extents.x, half_extents.y, half_extents.z),
+        ))
+    }
+
+    /// A capsule: the points within `radius` of the segment from `a` to `b` \[m\].
+    pub fn capsule(a: Vec3, b: Vec3, radius: Real) -> Result<Self, ShapeError> {
+        finite("capsule", "a", a.as_slice())?;
+        finite("capsule", "b", b.as_slice())?;
+        positive("capsule", "radius", radius)?;
+        Ok(Shape::solid(
+            "capsule",
+            SharedShape::capsule(glam(&a), glam(&b), radius),
+        ))
+    }
+
+    /// A cylinder along the collider's `y` axis, `half_height` and `radius` \[m\].
+    pub fn cylinder(half_height: Real, radius: Real) -> Result<Self, ShapeError> {
+        positive("cylinder", "half_height", half_height)?;
+        positive("cylinder", "radius", radius)?;
+        Ok(Shape::solid(
+            "cylinder",
+            SharedShape::cylinder(half_height, radius),
+        ))
+    }
+
+    /// The convex hull of `points` \[m\] (at least four, not all in one plane).
+    pub fn convex_hull(points: &[Vec3]) -> Result<Self, ShapeError> {
+        for (i, p) in points.iter().enumerate() {
+            finite("convex hull", &format!("points[{i}]"), p.as_slice())?;
+        }
+        let points: Vec<Vector> = points.iter().map(glam).collect();
+        let hull = SharedShape::convex_hull(&points).ok_or_else(|| {
+            degenerate(
+                "convex hull",
+                "needs at least four points not all in one plane",
+            )
+        })?;
+        Ok(Shape::solid("convex hull", hull))
+    }
+
+    /// A triangle mesh from `vertices` \[m\] and `triangles` (vertex indices).
+    ///
+    /// A closed mesh (every edge shared by exactly two triangles) is a solid: it is oriented
+    /// here so that its normals point outwards (its signed volume made positive), and a point
+    /// inside it is inside the collider. An open mesh is a two-sided surface with no inside.
+    pub fn trimesh(vertices: &[Vec3], triangles: &[[usize; 3]]) -> Result<Self, ShapeError> {
+        const SHAPE: &str = "triangle mesh";
+        for (i, v) in vertices.iter().enumerate() {
+            finite(SHAPE, &format!("vertices[{i}]"), v.as_slice())?;
+        }
+        if triangles.is_empty() {
+            return Err(degenerate(SHAPE, "no triangles"));
+        }
+        let mut indices = Vec::with_capacity(triangles.len());
+        for (t, tri) in triangles.iter().enumerate() {
+            for &index in tri {
+                if index >= vertices.len() {
+                    return Err(ShapeError::IndexOutOfRange {
+                        triangle: t,
+                        index,
+                        vertex_count: vertices.len(),
+                    });
+                }
+            }
+            let [a, b, c] = tri.map(|i| vertices[i]);
+            if (b - a).cross(&(c - a)).norm() == 0.0 {
+                return Err(degenerate(SHAPE, format!("triangles[{t}] has zero area")));
+            }
+            indices.push(tri.map(|i| i as u32));
+        }
+        let closed = is_closed(triangles);
+        if closed && signed_volume(vertices, triangles) < 0.0 {
+            for tri in &mut indices {
+                tri.swap(1, 2);
+            }
+        }
+        let vertices: Vec<Vector> = vertices.iter().map(glam).collect();
+        let flags = if closed {
+            TriMeshFlags::ORIENTED | TriMeshFlags::HALF_EDGE_TOPOLOGY
+        } else {
+            TriMeshFlags::empty()
+        };
+        let mesh = SharedShape::trimesh_with_flags(vertices, indices, flags)
+            .map_err(|e| degenerate(SHAPE, e.to_string()))?;
+        Ok(Shape {
+            shape: mesh,
+            local: Pose::identity(),
+            interior: if closed {
+                Interior::Solid
+            } else {
+                Interior::TwoSided
+            },
+            kind: SHAPE,
+        })
+    }
+
+    /// A triangle mesh read from a Wavefront OBJ file (its `v` and `f` lines; polygons are
+    /// fanned into triangles, every object and group goes into one mesh).
+    pub fn trimesh_from_obj(path: impl AsRef<Path>) -> Result<Self, ShapeError> {
+        let path = path.as_ref();
+        let fail = |reason: String| ShapeError::Obj {
+            path: path.display().to_string(),
+            reason,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| fail(e.to_string()))?;
+        let (vertices, triangles) = parse_obj(&text).map_err(fail)?;
+        Shape::trimesh(&vertices, &triangles)
+    }
+
+    /// A height field over the collider's `x`-`z` plane: `heights[i][j]` (row `i` along `z`,
+    /// column `j` along `x`, at least 2x2) times `scale.y` is the surface height; the field
+    /// spans `scale.x` by `scale.z` \[m\] centred on the origin. Below the surface is inside.
+    pub fn height_field(heights: &[Vec<Real>], scale: Vec3) -> Result<Self, ShapeError> {
+        const SHAPE: &str = "height field";
+        for (c, name) in scale.iter().zip(["scale.x", "scale.y", "scale.z"]) {
+            positive(SHAPE, name, *c)?;
+        }
+        let rows = heights.len();
+        let cols = heights.first().map_or(0, Vec::len);
+        if rows < 2 || cols < 2 {
+            return Err(degenerate(
+                SHAPE,
+                format!("needs at least 2x2 heights, got {rows}x{cols}"),
+            ));
+        }
+        let mut data = vec![0.0; rows * cols];
+        for (i, row) in heights.iter().enumerate() {
+            if row.len() != cols {
+                return Err(degenerate(
+                    SHAPE,
+                    format!(
+                        "heights[{i}] has {} values, heights[0] has {cols}",
+                        row.len()
+                    ),
+                ));
+            }
+            for (j, &h) in row.iter().enumerate() {
+                finite(SHAPE, &format!("heights[{i}][{j}]"), &[h])?;
+                // parry's array is column-major.
+                data[i + j * rows] = h;
+            }
+        }
+        Ok(Shape {
+            shape: SharedShape::heightfield(Array2::new(rows, cols, data), glam(&scale)),
+            local: Pose::identity(),
+            interior: Interior::BelowHeightField,
+            kind: SHAPE,
+        })
+    }
+
+    /// Several solid shapes, each placed at a position \[m\] and rotation (axis times angle,
+    /// \[rad\]) in the collider's frame. The parts must have an inside (no open meshes or
+    /// height fields).
+    pub fn compound(parts: Vec<(Vec3, Vec3, Shape)>) -> Result<Self, ShapeError> {
+        const SHAPE: &str = "compound";
+        if parts.is_empty() {
+            return Err(degenerate(SHAPE, "no parts"));
+        }
+        let mut placed = Vec::with_capacity(parts.len());
+        for (i, (position, axis_angle, part)) in parts.into_iter().enumerate() {
+            finite(SHAPE, &format!("parts[{i}].position"), position.as_slice())?;
+            finite(
+                SHAPE,
+                &format!("parts[{i}].rotation"),
+                axis_angle.as_slice(),
+            )?;
+            if part.interior != Interior::Solid {
+                return Err(degenerate(
+                    SHAPE,
+                    format!("parts[{i}] is a {} without an inside", part.kind),
+                ));
+            }
+            let pose = Pose::from_parts(glam(&position), rotation(&axis_angle));
+            placed.push((pose * part.local, part.shape));
+        }
+        Ok(Shape::solid(SHAPE, SharedShape::compound(placed)))
+    }
+}
+
+/// Whether every undirected edge is shared by exactly two triangles.
+fn is_closed(triangles: &[[usize; 3]]) -> bool {
+    let mut edges: Vec<(usize, usize)> = triangles
+        .iter()
+        .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+        .map(|(a, b)| (a.min(b), a.max(b)))
+        .collect();
+    edges.sort_unstable();
+    let mut i = 0;
+    while i < edges.len() {
+        let mut j = i;
+        while j < edges.len() && edges[j] == edges[i] {
+            j += 1;
+        }
+        if j - i != 2 {
+            return false;
+        }
+        i = j;
+    }
+    true
+}
+
+/// Six times the signed volume enclosed by the triangles (positive for outward normals).
+fn signed_volume(vertices: &[Vec3], triangles: &[[usize; 3]]) -> Real {
+    triangles
+        .iter()
+        .map(|t| vertices[t[0]].dot(&vertices[t[1]].cross(&vertices[t[2]])))
+        .sum()
+}
+
+/// The vertices and triangles of an OBJ text.
+fn parse_obj(text: &str) -> Result<(Vec<Vec3>, Vec<[usize; 3]>), String> {
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    for (number, line) in text.lines().enumerate() {
+        let at = |what: &str| format!("line {}: {what}", number + 1);
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => {
+                let c: Vec<Real> = words
+                    .take(3)
+                    .map(|w| w.parse::<Real>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| at(&format!("bad coordinate ({e})")))?;
+                if c.len() != 3 {
+                    return Err(at("a vertex needs three coordinates"));
+                }
+                vertices.push(Vec3::new(c[0], c[1], c[2]));
+            }
+            Some("f") => {
+                let mut face = Vec::new();
+                for w in words {
+                    // `i`, `i/t`, `i//n` or `i/t/n`; negative indices count from the end.
+                    let first = w.split('/').next().unwrap_or("");
+                    let i: i64 = first
+                        .parse()
+                        .map_err(|_| at(&format!("bad vertex reference {w:?}")))?;
+                    let index = match i {
+                        1.. => i - 1,
+                        ..0 => vertices.len() as i64 + i,
+                        0 => return Err(at("vertex index 0 (OBJ counts from 1)")),
+                    };
+                    if index < 0 {
+                        return Err(at(&format!("vertex reference {w} before the first vertex")));
+                    }
+                    face.push(index as usize);
+                }
+                if face.len() < 3 {
+                    return Err(at("a face needs at least three vertices"));
+                }
+                for k in 1..face.len() - 1 {
+                    triangles.push([face[0], face[k], face[k + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok((vertices, triangles))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn obj_faces_are_fanned_and_relative_indices_resolved() {
+        let text = "# quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1/1/1 2//2 3 -1\n";
+        let (v, t) = parse_obj(text).unwrap();
+        assert_eq!(v.len(), 4);
+        assert_eq!(t, vec![[0, 1, 2], [0, 2, 3]]);
+        assert!(parse_obj("v 0 0\n").unwrap_err().starts_with("line 1"));
+        assert!(parse_obj("v 0 0 0\nf 1 2 0\n").is_err());
+    }
+
+    #[test]
+    fn closedness_is_per_edge() {
+        let tetra = [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]];
+        assert!(is_closed(&tetra));
+        assert!(!is_closed(&tetra[..3]));
+    }
+}
