@@ -330,3 +330,136 @@ fn divergence_names_the_step_and_the_particle() {
     assert_eq!(sim.state().step() + 1, step);
     assert!(sim.state().first_non_finite().is_none());
 }
+
+/// Shapes refuse bad geometry with the shape and parameter named; materials and placements
+/// are refused when the collider is added, and the scene keeps its colliders.
+#[test]
+fn invalid_shapes_and_colliders_are_refused() {
+    use mote::{Collider, Material, Shape, ShapeError};
+    assert_eq!(
+        Shape::sphere(-1.0).unwrap_err(),
+        ShapeError::NotPositive {
+            shape: "sphere",
+            parameter: "radius",
+            value: -1.0
+        }
+    );
+    assert!(matches!(
+        Shape::cuboid(Vec3::new(1.0, Real::NAN, 1.0)),
+        Err(ShapeError::NonFinite { shape: "box", .. })
+    ));
+    assert!(matches!(
+        Shape::half_space(Vec3::zeros(), 0.0),
+        Err(ShapeError::Degenerate { .. })
+    ));
+    let tri = [Vec3::zeros(), Vec3::x(), Vec3::y()];
+    assert_eq!(
+        Shape::trimesh(&tri, &[[0, 1, 3]]).unwrap_err(),
+        ShapeError::IndexOutOfRange {
+            triangle: 0,
+            index: 3,
+            vertex_count: 3
+        }
+    );
+    let flat = [Vec3::zeros(), Vec3::x(), Vec3::x() * 2.0];
+    let degenerate = Shape::trimesh(&flat, &[[0, 1, 2]]).unwrap_err();
+    assert!(degenerate.to_string().contains("zero area"), "{degenerate}");
+    assert!(matches!(
+        Shape::convex_hull(&tri),
+        Err(ShapeError::Degenerate { .. })
+    ));
+    assert!(matches!(
+        Shape::height_field(&[vec![0.0, 1.0]], Vec3::repeat(1.0)),
+        Err(ShapeError::Degenerate { .. })
+    ));
+    let missing = Shape::trimesh_from_obj("/nonexistent/mesh.obj").unwrap_err();
+    assert!(matches!(missing, ShapeError::Obj { .. }), "{missing}");
+
+    let mut scene = two_particles();
+    let ball = || Collider::new(Shape::sphere(1.0).unwrap());
+    scene.add_collider(ball()).unwrap();
+    for (collider, parameter, value) in [
+        (
+            ball().with_material(Material::restitution(1.5)),
+            "restitution",
+            1.5,
+        ),
+        (
+            ball().with_material(Material::restitution(-0.1)),
+            "restitution",
+            -0.1,
+        ),
+        (
+            ball().with_material(Material::inelastic().with_friction(-1.0)),
+            "friction",
+            -1.0,
+        ),
+        (
+            ball().at(Vec3::new(Real::INFINITY, 0.0, 0.0)),
+            "position",
+            Real::INFINITY,
+        ),
+        (
+            ball().moving(Vec3::new(0.0, Real::NAN, 0.0), Vec3::zeros()),
+            "velocity",
+            Real::NAN,
+        ),
+    ] {
+        let err = scene.add_colliders([ball(), collider]).unwrap_err();
+        match err {
+            SceneError::InvalidCollider {
+                collider: 2,
+                parameter: p,
+                value: v,
+            } if p == parameter && (v == value || v.is_nan() && value.is_nan()) => {}
+            other => panic!("{parameter}: {other}"),
+        }
+        assert_eq!(scene.collider_count(), 1);
+    }
+    let err = scene
+        .add_particle(Particle::new(Vec3::zeros()).with_radius(-0.1))
+        .unwrap_err();
+    assert_eq!(
+        err,
+        SceneError::InvalidRadius {
+            particle: 2,
+            radius: -0.1
+        }
+    );
+    assert!(scene.set_particle_radius(Real::NAN).is_err());
+    assert_eq!(
+        err.to_string(),
+        "particles[2]: radius must be finite and >= 0, got -0.1"
+    );
+}
+
+/// A closed mesh read from an OBJ file (quads fanned into triangles, given inward-facing) is
+/// oriented outwards: a point inside it is inside.
+#[test]
+fn a_closed_mesh_from_an_obj_file_has_an_inside() {
+    use mote::{Collider, Shape};
+    let path = std::env::temp_dir().join(format!("mote-cube-{}.obj", std::process::id()));
+    // A unit cube with every face listed clockwise seen from outside (inward normals).
+    let faces = [
+        [1, 2, 4, 3],
+        [5, 7, 8, 6],
+        [1, 5, 6, 2],
+        [3, 4, 8, 7],
+        [1, 3, 7, 5],
+        [2, 6, 8, 4],
+    ];
+    let mut text = String::from("# cube\n");
+    for i in 0..8 {
+        text += &format!("v {} {} {}\n", i & 1, (i >> 1) & 1, (i >> 2) & 1);
+    }
+    for f in faces {
+        text += &format!("f {} {} {} {}\n", f[0], f[1], f[2], f[3]);
+    }
+    std::fs::write(&path, text).unwrap();
+    let shape = Shape::trimesh_from_obj(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert!(shape.has_interior());
+    let cube = Collider::new(shape);
+    assert!((cube.signed_distance(&Vec3::repeat(0.5), 0.0) + 0.5).abs() < 1e-12);
+    assert!((cube.signed_distance(&Vec3::new(0.5, 0.5, 2.0), 0.0) - 1.0).abs() < 1e-12);
+}

@@ -30,9 +30,10 @@ fn explicit_methods_evaluate_forces_only() {
                 (
                     stats.jacobian_assemblies,
                     stats.factorizations,
-                    stats.newton_iterations
+                    stats.newton_iterations,
+                    stats.time_of_impact_queries,
                 ),
-                (0, 0, 0),
+                (0, 0, 0, 0),
                 "{name}"
             );
             assert!(stats.converged);
@@ -131,4 +132,24 @@ fn conjugate_gradients_and_cholesky_give_the_same_step() {
         .fold(0.0, f64::max);
     // Both solve the same nonlinear system to 1e-12 relative: they agree far below a micron.
     assert!(difference < 1e-9, "{difference:e} m apart");
+}
+
+/// A scene without colliders makes no collision query; with one, every free particle makes
+/// one query per step and collider while nothing is hit (pinned particles none).
+#[test]
+fn collision_queries_only_with_colliders() {
+    let scene = problems::cloth(10, 1e3).unwrap();
+    let free = 100 - 2;
+    for name in ["symplectic_euler", "backward_euler"] {
+        let (a, _) = first_two_steps(scene.clone(), name);
+        assert_eq!((a.time_of_impact_queries, a.contacts), (0, 0), "{name}");
+        let mut with_floor = scene.clone();
+        with_floor
+            .add_collider(mote::Collider::new(
+                mote::Shape::half_space(Vec3::y(), -1.0).unwrap(),
+            ))
+            .unwrap();
+        let (b, _) = first_two_steps(with_floor, name);
+        assert_eq!((b.time_of_impact_queries, b.contacts), (free, 0), "{name}");
+    }
 }

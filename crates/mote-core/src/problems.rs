@@ -1,5 +1,6 @@
 //! Ready-made scenes used by the examples, tests and benchmarks, defined once.
 
+use crate::collision::{Collider, Material, Shape};
 use crate::error::SceneError;
 use crate::math::{Real, Vec3};
 use crate::scene::{Particle, Scene, Spring};
@@ -21,6 +22,36 @@ pub const GRAVITY: Vec3 = Vec3::new(0.0, -9.8, 0.0);
 /// # Ok::<(), mote_core::SceneError>(())
 /// ```
 pub fn cloth(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
+    cloth_grid(n, stiffness, true)
+}
+
+/// Radius \[m\] of the sphere in [`cloth_on_sphere`].
+pub const SPHERE_RADIUS: Real = 0.25;
+/// Centre \[m\] of the sphere in [`cloth_on_sphere`]: under the cloth's middle.
+pub const SPHERE_CENTRE: Vec3 = Vec3::new(0.5, 0.5, 0.5);
+
+/// cloth-N without its pins, falling on a sphere (radius [`SPHERE_RADIUS`], centre
+/// [`SPHERE_CENTRE`], inelastic, friction 0.5) that stands on the ground (the plane y = 0,
+/// inelastic, friction 0.5): collider 0 is the sphere, collider 1 the ground.
+///
+/// ```
+/// let scene = mote_core::problems::cloth_on_sphere(20, 1e3)?;
+/// assert_eq!((scene.particle_count(), scene.collider_count()), (400, 2));
+/// # Ok::<(), mote_core::SceneError>(())
+/// ```
+pub fn cloth_on_sphere(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
+    let mut scene = cloth_grid(n, stiffness, false)?;
+    let rough = Material::inelastic().with_friction(0.5);
+    let sphere = Shape::sphere(SPHERE_RADIUS).expect("a positive radius");
+    let ground = Shape::half_space(Vec3::y(), 0.0).expect("a unit normal");
+    scene.add_colliders([
+        Collider::new(sphere).at(SPHERE_CENTRE).with_material(rough),
+        Collider::new(ground).with_material(rough),
+    ])?;
+    Ok(scene)
+}
+
+fn cloth_grid(n: usize, stiffness: Real, pinned: bool) -> Result<Scene, SceneError> {
     assert!(n >= 2, "cloth needs n >= 2");
     let mut scene = Scene::new();
     scene.set_gravity(GRAVITY)?;
@@ -29,7 +60,7 @@ pub fn cloth(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
     scene.add_particles((0..n * n).map(|p| {
         let (i, j) = (p / n, p % n);
         let particle = Particle::new(Vec3::new(i as Real * h, 1.0, j as Real * h)).with_mass(m);
-        if j == 0 && (i == 0 || i == n - 1) {
+        if pinned && j == 0 && (i == 0 || i == n - 1) {
             particle.pinned()
         } else {
             particle

@@ -236,6 +236,27 @@ impl Collider {
         self.velocity + self.angular_velocity.cross(&(x - self.position_at(t)))
     }
 
+    /// The distance \[m\] from `x` to the collider's surface at time `t`, negative inside
+    /// (an open mesh has no inside: the distance is then never negative).
+    ///
+    /// ```
+    /// use mote_core::{Collider, Shape, Vec3};
+    /// let ball = Collider::new(Shape::sphere(1.0).unwrap()).at(Vec3::new(0.0, 2.0, 0.0));
+    /// assert!((ball.signed_distance(&Vec3::zeros(), 0.0) - 1.0).abs() < 1e-12);
+    /// assert!((ball.signed_distance(&Vec3::new(0.0, 2.5, 0.0), 0.0) + 0.5).abs() < 1e-12);
+    /// ```
+    pub fn signed_distance(&self, x: &Vec3, t: Real) -> Real {
+        let shape = &*self.shape.shape;
+        let p = self.pose_at(t).inverse_transform_point(glam(x));
+        let distance = (shape.project_local_point(p, false).point - p).length();
+        let inside = match self.shape.interior {
+            shape::Interior::Solid => shape.project_local_point(p, true).is_inside,
+            shape::Interior::TwoSided => false,
+            shape::Interior::BelowHeightField => pass::below_height_field(shape, p),
+        };
+        if inside { -distance } else { distance }
+    }
+
     /// The pose of the parry shape at time `t`.
     pub(crate) fn pose_at(&self, t: Real) -> Pose {
         let spin = if self.angular_velocity == Vec3::zeros() {

@@ -115,6 +115,16 @@ impl CollisionPass {
                 inside: true,
             });
         }
+        if d == Vector::ZERO {
+            // No relative motion: only a particle inside (or overlapping) can need anything.
+            return self.push_out(c, x0, ta, r).map(|(point, normal)| Hit {
+                collider: c,
+                s: 0.0,
+                normal,
+                point,
+                inside: true,
+            });
+        }
         let (s, local_normal, inside) = if r == 0.0 {
             let solid = interior == Interior::Solid;
             let hit = shape.cast_local_ray_and_get_normal(&Ray::new(p0, d), 1.0, solid)?;
@@ -197,7 +207,7 @@ impl CollisionPass {
 }
 
 /// Whether local point `p` is below the surface of a height field.
-fn below_height_field(shape: &dyn parry3d_f64::shape::Shape, p: Vector) -> bool {
+pub(super) fn below_height_field(shape: &dyn parry3d_f64::shape::Shape, p: Vector) -> bool {
     let top = shape.compute_local_aabb().maxs.y;
     if p.y > top {
         return false;
@@ -257,14 +267,10 @@ pub(crate) fn resolve(
     let (x, v) = (state.positions(), state.velocities());
     let inv = scene.inverse_masses();
     let t0 = state.time();
-    let static_only = pass
-        .always
-        .iter()
-        .all(|&c| !pass.colliders[c].is_kinematic());
     let mut touched = false;
     let (xo, vo) = out.parts_mut();
     for i in 0..x.len() {
-        if inv[i] == 0.0 || (static_only && x[i] == xo[i]) {
+        if inv[i] == 0.0 {
             continue;
         }
         let r = scene.radius(i);

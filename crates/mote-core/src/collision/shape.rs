@@ -235,6 +235,12 @@ impl Shape {
         for (i, p) in points.iter().enumerate() {
             finite("convex hull", &format!("points[{i}]"), p.as_slice())?;
         }
+        if !spans_volume(points) {
+            return Err(degenerate(
+                "convex hull",
+                "needs at least four points not all in one plane",
+            ));
+        }
         let points: Vec<Vector> = points.iter().map(glam).collect();
         let hull = SharedShape::convex_hull(&points).ok_or_else(|| {
             degenerate(
@@ -382,6 +388,31 @@ impl Shape {
         }
         Ok(Shape::solid(SHAPE, SharedShape::compound(placed)))
     }
+}
+
+/// Whether the points are not all on one plane (nor line, nor point), to rounding.
+fn spans_volume(points: &[Vec3]) -> bool {
+    let Some(&a) = points.first() else {
+        return false;
+    };
+    let farthest = |f: &dyn Fn(&Vec3) -> Real| {
+        points
+            .iter()
+            .copied()
+            .max_by(|p, q| f(p).total_cmp(&f(q)))
+            .unwrap_or(a)
+    };
+    let b = farthest(&|p| (p - a).norm());
+    let scale = (b - a).norm();
+    let axis = (b - a) / scale;
+    let c = farthest(&|p| (p - a).cross(&axis).norm());
+    let normal = (c - a).cross(&axis);
+    if scale == 0.0 || normal.norm() <= 1e-12 * scale {
+        return false;
+    }
+    let normal = normal.normalize();
+    let d = farthest(&|p| (p - a).dot(&normal).abs());
+    (d - a).dot(&normal).abs() > 1e-12 * scale
 }
 
 /// Whether every undirected edge is shared by exactly two triangles.
