@@ -26,9 +26,10 @@ pub fn cloth(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
 }
 
 /// Radius \[m\] of the sphere in [`cloth_on_sphere`].
-pub const SPHERE_RADIUS: Real = 0.25;
-/// Centre \[m\] of the sphere in [`cloth_on_sphere`]: under the cloth's middle.
-pub const SPHERE_CENTRE: Vec3 = Vec3::new(0.5, 0.5, 0.5);
+pub const SPHERE_RADIUS: Real = 0.2;
+/// Centre \[m\] of the sphere in [`cloth_on_sphere`]: under the middle of the cloth, the
+/// sphere resting on the ground.
+pub const SPHERE_CENTRE: Vec3 = Vec3::new(0.5, 0.2, 0.5);
 
 /// cloth-N without its pins, falling on a sphere (radius [`SPHERE_RADIUS`], centre
 /// [`SPHERE_CENTRE`], inelastic, friction 0.5) that stands on the ground (the plane y = 0,
