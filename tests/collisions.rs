@@ -385,3 +385,32 @@ fn a_cloth_drapes_over_a_sphere() {
         );
     }
 }
+
+/// A particle dropped on a spinning turntable (a cylinder turning at 2 rad/s about its axis)
+/// with a sticky surface is carried round with it: its velocity becomes the surface's,
+/// `w x r`, relative-velocity response. The path is followed by straight pieces (first order
+/// in dt for rotation), so the radius drifts by O(w^2 r dt^2) per step: 1% after 0.3 s here.
+#[test]
+fn a_spinning_turntable_carries_a_particle_round() {
+    let omega = Vec3::new(0.0, 2.0, 0.0);
+    let table = Collider::new(Shape::cylinder(0.1, 1.0).unwrap())
+        .moving(Vec3::zeros(), omega)
+        .with_material(Material::sticky());
+    let mut scene = one_particle(
+        Vec3::new(0.5, 0.2, 0.0),
+        Vec3::zeros(),
+        Vec3::new(0.0, -G, 0.0),
+    );
+    scene.add_collider(table.clone()).unwrap();
+    let mut sim = Simulation::new(scene, VelocityVerlet::new());
+    sim.run(1e-3, 300).unwrap();
+    let x = sim.state().positions()[0];
+    let v = sim.state().velocities()[0];
+    let radius = Vec3::new(x.x, 0.0, x.z).norm();
+    let expected = omega.cross(&Vec3::new(x.x, 0.0, x.z));
+    println!("x = {x:?}, v = {v:?}, expected v = {expected:?}");
+    assert!((radius - 0.5).abs() < 0.01 * 0.5, "radius {radius}");
+    assert!((v - expected).norm() < 0.01 * expected.norm(), "v = {v:?}");
+    assert!(x.z.abs() > 0.1, "not carried round: {x:?}");
+    assert!(table.signed_distance(&x, 0.3) >= 0.0);
+}
