@@ -38,7 +38,7 @@ use crate::state::State;
 /// assert!(state.velocities()[0].y < 0.0);
 /// # Ok(()) }
 /// ```
-pub trait Integrator: Send + fmt::Debug {
+pub trait Integrator: Send + Sync + fmt::Debug {
     /// The method's name, as in the physics literature (`"backward Euler"`).
     fn name(&self) -> &'static str;
 

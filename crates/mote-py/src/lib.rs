@@ -1,0 +1,32 @@
+//! Python bindings of mote: the private module `mote._mote`, wrapped by the `mote` package.
+
+mod convert;
+mod errors;
+mod force;
+mod integrators;
+mod scene;
+mod shapes;
+mod simulation;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<scene::PyScene>()?;
+    m.add_class::<simulation::PySimulation>()?;
+    m.add_class::<simulation::PyState>()?;
+    m.add_class::<simulation::PyStepStats>()?;
+    m.add_class::<simulation::PyTrajectory>()?;
+    m.add_class::<shapes::PyShape>()?;
+    m.add_class::<integrators::PyForwardEuler>()?;
+    m.add_class::<integrators::PySymplecticEuler>()?;
+    m.add_class::<integrators::PyVelocityVerlet>()?;
+    m.add_class::<integrators::PyRk4>()?;
+    m.add_class::<integrators::PyBackwardEuler>()?;
+    m.add_class::<integrators::PyImplicitMidpoint>()?;
+    m.add_function(wrap_pyfunction!(shapes::_make_shape, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::_scene_from_ops, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::_simulation_from, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

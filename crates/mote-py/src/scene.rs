@@ -1,0 +1,548 @@
+//! `mote.Scene`: particles, springs, colliders and forces, added in batches from numpy.
+//!
+//! Every successful call is also recorded (with copies of its converted arguments) so that a
+//! scene, and a simulation of it, can be pickled and rebuilt exactly.
+
+use mote_core::{Collider, Material, Particle, Real, Spring, Vec3};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyTuple};
+
+use crate::convert::{self, vectors_to_numpy};
+use crate::errors;
+use crate::force::PyForce;
+use crate::shapes::PyShape;
+
+/// A particle system under construction (see the `mote` package docs).
+#[pyclass(name = "Scene", module = "mote")]
+pub struct PyScene {
+    pub inner: mote_core::Scene,
+    /// `(method, args, kwargs)` of every successful mutation, in order.
+    pub ops: Py<PyList>,
+}
+
+impl PyScene {
+    fn record(
+        &self,
+        py: Python<'_>,
+        method: &str,
+        args: Bound<'_, PyTuple>,
+        kwargs: Option<Bound<'_, PyDict>>,
+    ) -> PyResult<()> {
+        let kwargs = kwargs.unwrap_or_else(|| PyDict::new(py));
+        self.ops.bind(py).append((method, args, kwargs))
+    }
+}
+
+fn ids(py: Python<'_>, range: std::ops::Range<usize>) -> Bound<'_, PyArray1<i64>> {
+    PyArray1::from_vec(py, (range.start as i64..range.end as i64).collect())
+}
+
+#[pymethods]
+impl PyScene {
+    #[new]
+    #[pyo3(signature = (gravity = None, drag = 0.0, particle_radius = 0.0))]
+    fn new(
+        py: Python<'_>,
+        gravity: Option<&Bound<'_, PyAny>>,
+        drag: Real,
+        particle_radius: Real,
+    ) -> PyResult<Self> {
+        let mut scene = PyScene {
+            inner: mote_core::Scene::new(),
+            ops: PyList::empty(py).unbind(),
+        };
+        if let Some(g) = gravity {
+            scene.set_gravity(py, g)?;
+        }
+        if drag != 0.0 {
+            scene.set_drag(py, drag)?;
+        }
+        if particle_radius != 0.0 {
+            scene.set_particle_radius(py, particle_radius)?;
+        }
+        Ok(scene)
+    }
+
+    /// Sets the gravitational acceleration (3,) [m/s^2].
+    fn set_gravity(&mut self, py: Python<'_>, gravity: &Bound<'_, PyAny>) -> PyResult<()> {
+        let g = convert::vector(gravity, "gravity")?;
+        self.inner
+            .set_gravity(g)
+            .map_err(|e| errors::scene(py, e))?;
+        self.record(
+            py,
+            "set_gravity",
+            (convert::vector_to_numpy(py, &g),).into_pyobject(py)?,
+            None,
+        )
+    }
+
+    /// Sets the linear air drag coefficient [kg/s] (>= 0).
+    fn set_drag(&mut self, py: Python<'_>, drag: Real) -> PyResult<()> {
+        self.inner
+            .set_drag(drag)
+            .map_err(|e| errors::scene(py, e))?;
+        self.record(py, "set_drag", (drag,).into_pyobject(py)?, None)
+    }
+
+    /// Sets the collision radius [m] of every particle without its own.
+    fn set_particle_radius(&mut self, py: Python<'_>, radius: Real) -> PyResult<()> {
+        self.inner
+            .set_particle_radius(radius)
+            .map_err(|e| errors::scene(py, e))?;
+        self.record(
+            py,
+            "set_particle_radius",
+            (radius,).into_pyobject(py)?,
+            None,
+        )
+    }
+
+    /// Adds particles, all or none; returns their indices (int64).
+    #[pyo3(signature = (positions, velocities = None, masses = None, radii = None, pinned = None))]
+    fn add_particles<'py>(
+        &mut self,
+        py: Python<'py>,
+        positions: &Bound<'py, PyAny>,
+        velocities: Option<&Bound<'py, PyAny>>,
+        masses: Option<&Bound<'py, PyAny>>,
+        radii: Option<&Bound<'py, PyAny>>,
+        pinned: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let x = convert::vectors(positions, "positions")?;
+        let n = x.len();
+        let v = match velocities {
+            Some(v) => {
+                let v = convert::vectors(v, "velocities")?;
+                if v.len() != n {
+                    return Err(convert::shape_mismatch(
+                        "velocities",
+                        &format!("({n}, 3)"),
+                        &[v.len(), 3],
+                    ));
+                }
+                v
+            }
+            None => vec![Vec3::zeros(); n],
+        };
+        let m = match masses {
+            Some(m) => convert::per_item(m, "masses", n)?,
+            None => vec![1.0; n],
+        };
+        let r = match radii {
+            Some(r) => Some(convert::per_item(r, "radii", n)?),
+            None => None,
+        };
+        let pins: Vec<bool> = match pinned {
+            Some(p) => {
+                let numpy = py.import("numpy")?;
+                let array = numpy.call_method1("asarray", (p,))?;
+                let flat: Vec<bool> = numpy
+                    .call_method1("broadcast_to", (array, (n,)))
+                    .map_err(|_| {
+                        convert::input(format!("pinned: expected a bool or shape ({n},)"))
+                    })?
+                    .call_method1("astype", ("bool",))?
+                    .call_method0("tolist")?
+                    .extract()?;
+                flat
+            }
+            None => vec![false; n],
+        };
+        let particles = (0..n).map(|i| {
+            let mut p = Particle::new(x[i]).with_velocity(v[i]).with_mass(m[i]);
+            if pins[i] {
+                p = p.pinned();
+            }
+            if let Some(r) = &r {
+                p = p.with_radius(r[i]);
+            }
+            p
+        });
+        let range = self
+            .inner
+            .add_particles(particles)
+            .map_err(|e| errors::scene(py, e))?;
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("velocities", vectors_to_numpy(py, &v)?)?;
+        kwargs.set_item("masses", PyArray1::from_vec(py, m))?;
+        if let Some(r) = r {
+            kwargs.set_item("radii", PyArray1::from_vec(py, r))?;
+        }
+        kwargs.set_item("pinned", PyArray1::from_vec(py, pins))?;
+        self.record(
+            py,
+            "add_particles",
+            (vectors_to_numpy(py, &x)?,).into_pyobject(py)?,
+            Some(kwargs),
+        )?;
+        Ok(ids(py, range))
+    }
+
+    /// Adds one particle; returns its index.
+    #[pyo3(signature = (position, velocity = None, mass = 1.0, radius = None, pinned = false))]
+    fn add_particle(
+        &mut self,
+        py: Python<'_>,
+        position: &Bound<'_, PyAny>,
+        velocity: Option<&Bound<'_, PyAny>>,
+        mass: Real,
+        radius: Option<Real>,
+        pinned: bool,
+    ) -> PyResult<i64> {
+        let x = convert::vector(position, "position")?;
+        let v = match velocity {
+            Some(v) => convert::vector(v, "velocity")?,
+            None => Vec3::zeros(),
+        };
+        let xs = vectors_to_numpy(py, &[x])?;
+        let vs = vectors_to_numpy(py, &[v])?;
+        let masses = mass.into_pyobject(py)?.into_any();
+        let radii = radius
+            .map(|r| r.into_pyobject(py))
+            .transpose()?
+            .map(Bound::into_any);
+        let pins = pinned.into_pyobject(py)?.to_owned().into_any();
+        let out = self.add_particles(
+            py,
+            &xs,
+            Some(&vs),
+            Some(&masses),
+            radii.as_ref(),
+            Some(&pins),
+        )?;
+        let first: Vec<i64> = out.readonly_first()?;
+        Ok(first[0])
+    }
+
+    /// Pins particles (inverse mass 0): an index or an array of them, all or none.
+    fn pin(&mut self, py: Python<'_>, particles: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (list, _) = convert::indices(particles, "particles", None)?;
+        let n = self.inner.particle_count();
+        if let Some(&bad) = list.iter().find(|&&p| p >= n) {
+            return Err(errors::scene(
+                py,
+                mote_core::SceneError::ParticleOutOfRange {
+                    particle: bad,
+                    particle_count: n,
+                },
+            ));
+        }
+        for &p in &list {
+            self.inner.pin(p).map_err(|e| errors::scene(py, e))?;
+        }
+        let array = PyArray1::from_vec(py, list.iter().map(|&p| p as i64).collect());
+        self.record(py, "pin", (array,).into_pyobject(py)?, None)
+    }
+
+    /// Adds springs between `pairs` (S, 2), all or none; stiffness [N per unit strain],
+    /// damping [N s/m] and rest lengths [m] are scalars or (S,) arrays; a rest length that is
+    /// None (or NaN in an array) is the current distance. Returns their indices.
+    #[pyo3(signature = (pairs, stiffness = None, damping = None, rest_lengths = None))]
+    fn add_springs<'py>(
+        &mut self,
+        py: Python<'py>,
+        pairs: &Bound<'py, PyAny>,
+        stiffness: Option<&Bound<'py, PyAny>>,
+        damping: Option<&Bound<'py, PyAny>>,
+        rest_lengths: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let (flat, _) = convert::indices(pairs, "pairs", Some(2))?;
+        let s = flat.len() / 2;
+        let k = match stiffness {
+            Some(k) => convert::per_item(k, "stiffness", s)?,
+            None => vec![1e3; s],
+        };
+        let c = match damping {
+            Some(c) => convert::per_item(c, "damping", s)?,
+            None => vec![0.0; s],
+        };
+        let l = match rest_lengths {
+            Some(l) => convert::per_item(l, "rest_lengths", s)?,
+            None => vec![Real::NAN; s],
+        };
+        let springs = (0..s).map(|i| {
+            let spring = Spring::new(flat[2 * i], flat[2 * i + 1], k[i]).with_damping(c[i]);
+            if l[i].is_nan() {
+                spring
+            } else {
+                spring.with_rest_length(l[i])
+            }
+        });
+        let range = self
+            .inner
+            .add_springs(springs)
+            .map_err(|e| errors::scene(py, e))?;
+        // Record the rest lengths actually used, so a rebuilt scene does not depend on the
+        // positions at the time of the call.
+        let used: Vec<Real> = self
+            .inner
+            .springs()
+            .skip(range.start)
+            .map(|sp| sp.rest_length.unwrap_or(Real::NAN))
+            .collect();
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("stiffness", PyArray1::from_vec(py, k))?;
+        kwargs.set_item("damping", PyArray1::from_vec(py, c))?;
+        kwargs.set_item("rest_lengths", PyArray1::from_vec(py, used))?;
+        let pairs =
+            PyArray1::from_vec(py, flat.iter().map(|&p| p as i64).collect()).reshape([s, 2])?;
+        self.record(py, "add_springs", (pairs,).into_pyobject(py)?, Some(kwargs))?;
+        Ok(ids(py, range))
+    }
+
+    /// Adds one spring; returns its index.
+    #[pyo3(signature = (a, b, stiffness = 1e3, damping = 0.0, rest_length = None))]
+    fn add_spring(
+        &mut self,
+        py: Python<'_>,
+        a: i64,
+        b: i64,
+        stiffness: Real,
+        damping: Real,
+        rest_length: Option<Real>,
+    ) -> PyResult<i64> {
+        let pairs = PyList::new(py, [[a, b]])?.into_any();
+        let k = stiffness.into_pyobject(py)?.into_any();
+        let c = damping.into_pyobject(py)?.into_any();
+        let l = rest_length
+            .map(|l| l.into_pyobject(py))
+            .transpose()?
+            .map(Bound::into_any);
+        let out = self.add_springs(py, &pairs, Some(&k), Some(&c), l.as_ref())?;
+        let first: Vec<i64> = out.readonly_first()?;
+        Ok(first[0])
+    }
+
+    /// Adds a collider of `shape`; returns its index. `response` is "sticky", "inelastic"
+    /// (default) or "elastic", or give `restitution` e in [0, 1]; `friction` is Coulomb's mu.
+    /// `position`, `rotation` (axis times angle [rad]) place it; `velocity` and
+    /// `angular_velocity` make it kinematic.
+    #[pyo3(signature = (shape, *, restitution = None, friction = 0.0, response = None, position = None, rotation = None, velocity = None, angular_velocity = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn add_collider(
+        &mut self,
+        py: Python<'_>,
+        shape: &Bound<'_, PyAny>,
+        restitution: Option<Real>,
+        friction: Real,
+        response: Option<&str>,
+        position: Option<&Bound<'_, PyAny>>,
+        rotation: Option<&Bound<'_, PyAny>>,
+        velocity: Option<&Bound<'_, PyAny>>,
+        angular_velocity: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<i64> {
+        let handle = shape
+            .getattr("_handle")
+            .ok()
+            .and_then(|h| h.cast::<PyShape>().ok().map(|s| s.get().shape.clone()))
+            .ok_or_else(|| {
+                convert::input(format!(
+                    "shape: expected a mote shape (mote.Plane(...), mote.Sphere(...), ...), got {}",
+                    shape.repr().map(|r| r.to_string()).unwrap_or_default()
+                ))
+            })?;
+        let material = match (response, restitution) {
+            (None, None) | (Some("inelastic"), None) => Material::inelastic(),
+            (Some("elastic"), None) => Material::elastic(),
+            (Some("sticky"), None) => Material::sticky(),
+            (None, Some(e)) => Material::restitution(e),
+            (Some(r), None) => {
+                return Err(convert::input(format!(
+                    "response: expected 'sticky', 'inelastic' or 'elastic', got {r:?}"
+                )));
+            }
+            (Some(_), Some(_)) => {
+                return Err(convert::input(
+                    "give either response or restitution, not both".into(),
+                ));
+            }
+        }
+        .with_friction(friction);
+        let get = |v: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Vec3> {
+            v.map_or(Ok(Vec3::zeros()), |v| convert::vector(v, name))
+        };
+        let (p, r, v, w) = (
+            get(position, "position")?,
+            get(rotation, "rotation")?,
+            get(velocity, "velocity")?,
+            get(angular_velocity, "angular_velocity")?,
+        );
+        let collider = Collider::new(handle)
+            .at(p)
+            .rotated(r)
+            .moving(v, w)
+            .with_material(material);
+        let index = self
+            .inner
+            .add_collider(collider)
+            .map_err(|e| errors::scene(py, e))?;
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("restitution", restitution)?;
+        kwargs.set_item("friction", friction)?;
+        kwargs.set_item("response", response)?;
+        for (name, value) in [
+            ("position", p),
+            ("rotation", r),
+            ("velocity", v),
+            ("angular_velocity", w),
+        ] {
+            kwargs.set_item(name, convert::vector_to_numpy(py, &value))?;
+        }
+        self.record(
+            py,
+            "add_collider",
+            (shape,).into_pyobject(py)?,
+            Some(kwargs),
+        )?;
+        Ok(index as i64)
+    }
+
+    /// Adds a general force `fn(x, v, t) -> (N, 3)` [N]; `jacobian(x, v, t) -> (dfdx, dfdv)`,
+    /// each (N, 3, 3) per-particle blocks, is optional (implicit integrators otherwise use
+    /// finite differences). Returns its index. An exception the callback raises ends the step
+    /// and propagates unchanged.
+    #[pyo3(signature = (force, jacobian = None))]
+    fn add_force(
+        &mut self,
+        py: Python<'_>,
+        force: &Bound<'_, PyAny>,
+        jacobian: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<i64> {
+        if !force.is_callable() {
+            return Err(convert::input(
+                "force: expected a callable fn(x, v, t)".into(),
+            ));
+        }
+        if let Some(j) = jacobian {
+            if !j.is_callable() {
+                return Err(convert::input(
+                    "jacobian: expected a callable fn(x, v, t)".into(),
+                ));
+            }
+        }
+        let index = self
+            .inner
+            .add_force(PyForce {
+                callback: force.clone().unbind(),
+                jacobian: jacobian.map(|j| j.clone().unbind()),
+            })
+            .map_err(|e| errors::scene(py, e))?;
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("jacobian", jacobian)?;
+        self.record(py, "add_force", (force,).into_pyobject(py)?, Some(kwargs))?;
+        Ok(index as i64)
+    }
+
+    /// Number of particles.
+    #[getter]
+    fn particle_count(&self) -> usize {
+        self.inner.particle_count()
+    }
+
+    /// Number of springs.
+    #[getter]
+    fn spring_count(&self) -> usize {
+        self.inner.spring_count()
+    }
+
+    /// Number of colliders.
+    #[getter]
+    fn collider_count(&self) -> usize {
+        self.inner.collider_count()
+    }
+
+    /// Number of general forces.
+    #[getter]
+    fn force_count(&self) -> usize {
+        self.inner.force_count()
+    }
+
+    /// Gravity (3,) [m/s^2] (a copy).
+    #[getter]
+    fn gravity<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        convert::vector_to_numpy(py, &self.inner.gravity())
+    }
+
+    /// Linear drag coefficient [kg/s].
+    #[getter]
+    fn drag(&self) -> Real {
+        self.inner.drag()
+    }
+
+    /// Initial positions (N, 3) [m] (a copy).
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        vectors_to_numpy(py, self.inner.initial_state().positions())
+    }
+
+    /// Initial velocities (N, 3) [m/s] (a copy).
+    #[getter]
+    fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        vectors_to_numpy(py, self.inner.initial_state().velocities())
+    }
+
+    /// Masses (N,) [kg] (a copy).
+    #[getter]
+    fn masses<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<Real>> {
+        PyArray1::from_slice(py, self.inner.masses())
+    }
+
+    /// Whether each particle is pinned (N,) (a copy).
+    #[getter]
+    fn pinned<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        PyArray1::from_vec(
+            py,
+            (0..self.inner.particle_count())
+                .map(|i| self.inner.is_pinned(i))
+                .collect(),
+        )
+    }
+
+    fn __repr__(&self) -> String {
+        let g = self.inner.gravity();
+        format!(
+            "mote.Scene({} particles, {} springs, {} colliders, {} forces, gravity=({}, {}, {}), drag={})",
+            self.inner.particle_count(),
+            self.inner.spring_count(),
+            self.inner.collider_count(),
+            self.inner.force_count(),
+            g.x,
+            g.y,
+            g.z,
+            self.inner.drag()
+        )
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let rebuild = py.import("mote._mote")?.getattr("_scene_from_ops")?;
+        let ops = PyList::new(py, self.ops.bind(py).iter())?;
+        (rebuild, (ops,)).into_pyobject(py)
+    }
+}
+
+/// Rebuilds a scene by replaying recorded calls (used by pickling).
+#[pyfunction]
+pub fn _scene_from_ops(py: Python<'_>, ops: &Bound<'_, PyList>) -> PyResult<Py<PyScene>> {
+    let scene = Py::new(py, PyScene::new(py, None, 0.0, 0.0)?)?;
+    for op in ops.iter() {
+        let (method, args, kwargs): (String, Bound<'_, PyTuple>, Bound<'_, PyDict>) =
+            op.extract()?;
+        scene
+            .bind(py)
+            .call_method(method.as_str(), args, Some(&kwargs))?;
+    }
+    Ok(scene)
+}
+
+trait FirstIds {
+    fn readonly_first(&self) -> PyResult<Vec<i64>>;
+}
+
+impl FirstIds for Bound<'_, PyArray1<i64>> {
+    fn readonly_first(&self) -> PyResult<Vec<i64>> {
+        use numpy::PyArrayMethods;
+        Ok(self.readonly().as_slice()?.to_vec())
+    }
+}

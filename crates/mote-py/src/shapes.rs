@@ -1,0 +1,123 @@
+//! Collider shapes: `mote._mote._make_shape(kind, params)` builds the engine's shape (checked
+//! here, so a bad shape is refused when it is made); the Python classes in `mote.shapes`
+//! (`Plane`, `Sphere`, ...) hold it as `_handle`.
+
+use mote_core::{Real, Shape, Vec3};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert;
+use crate::errors;
+
+/// A built collider shape (opaque; made by the `mote` shape classes).
+#[pyclass(name = "_Shape", module = "mote._mote", frozen)]
+pub struct PyShape {
+    pub shape: Shape,
+}
+
+#[pymethods]
+impl PyShape {
+    /// The kind of shape ("sphere", "triangle mesh", ...).
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.shape.kind()
+    }
+
+    /// Whether the shape has an inside (an open mesh has not).
+    #[getter]
+    fn has_interior(&self) -> bool {
+        self.shape.has_interior()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("<mote shape: {}>", self.shape.kind())
+    }
+}
+
+fn item<'py>(params: &Bound<'py, PyDict>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    params
+        .get_item(name)?
+        .ok_or_else(|| convert::input(format!("missing shape parameter {name:?}")))
+}
+
+fn real(params: &Bound<'_, PyDict>, name: &str) -> PyResult<Real> {
+    let (v, shape) = convert::floats(&item(params, name)?, name)?;
+    match shape.as_slice() {
+        [] => Ok(v[0]),
+        _ => Err(convert::shape_mismatch(name, "()", &shape)),
+    }
+}
+
+fn vec3(params: &Bound<'_, PyDict>, name: &str) -> PyResult<Vec3> {
+    convert::vector(&item(params, name)?, name)
+}
+
+/// Builds a shape of `kind` from `params` (the shape class's constructor arguments).
+#[pyfunction]
+pub fn _make_shape(py: Python<'_>, kind: &str, params: &Bound<'_, PyDict>) -> PyResult<PyShape> {
+    let shape = match kind {
+        "plane" => Shape::half_space(vec3(params, "normal")?, real(params, "offset")?),
+        "sphere" => Shape::sphere(real(params, "radius")?),
+        "box" => Shape::cuboid(vec3(params, "half_extents")?),
+        "capsule" => Shape::capsule(
+            vec3(params, "a")?,
+            vec3(params, "b")?,
+            real(params, "radius")?,
+        ),
+        "cylinder" => Shape::cylinder(real(params, "half_height")?, real(params, "radius")?),
+        "convex_hull" => Shape::convex_hull(&convert::vectors(&item(params, "points")?, "points")?),
+        "trimesh" => {
+            let vertices = convert::vectors(&item(params, "vertices")?, "vertices")?;
+            let (flat, _) = convert::indices(&item(params, "triangles")?, "triangles", Some(3))?;
+            let triangles: Vec<[usize; 3]> =
+                flat.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+            Shape::trimesh(&vertices, &triangles)
+        }
+        "obj" => {
+            let path: std::path::PathBuf = item(params, "path")?.extract()?;
+            Shape::trimesh_from_obj(path)
+        }
+        "height_field" => {
+            let (data, shape) = convert::floats(&item(params, "heights")?, "heights")?;
+            let [rows, cols] = shape.as_slice() else {
+                return Err(convert::shape_mismatch(
+                    "heights",
+                    "(rows, columns)",
+                    &shape,
+                ));
+            };
+            let heights: Vec<Vec<Real>> = (0..*rows)
+                .map(|i| data[i * cols..(i + 1) * cols].to_vec())
+                .collect();
+            Shape::height_field(&heights, vec3(params, "scale")?)
+        }
+        "compound" => {
+            let mut parts = Vec::new();
+            for (i, part) in item(params, "parts")?.try_iter()?.enumerate() {
+                let part = part?;
+                let (shape, position, rotation): (
+                    Bound<'_, PyAny>,
+                    Bound<'_, PyAny>,
+                    Bound<'_, PyAny>,
+                ) = part.extract().map_err(|_| {
+                    convert::input(format!("parts[{i}]: expected (shape, position, rotation)"))
+                })?;
+                let handle = shape
+                    .getattr("_handle")
+                    .ok()
+                    .and_then(|h| h.cast::<PyShape>().ok().map(|s| s.get().shape.clone()))
+                    .ok_or_else(|| convert::input(format!("parts[{i}]: not a mote shape")))?;
+                parts.push((
+                    convert::vector(&position, &format!("parts[{i}].position"))?,
+                    convert::vector(&rotation, &format!("parts[{i}].rotation"))?,
+                    handle,
+                ));
+            }
+            Shape::compound(parts)
+        }
+        other => return Err(convert::input(format!("unknown shape kind {other:?}"))),
+    };
+    shape
+        .map(|shape| PyShape { shape })
+        .map_err(|e| errors::shape(py, e))
+}

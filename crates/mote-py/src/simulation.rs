@@ -1,0 +1,461 @@
+//! `mote.Simulation`, `mote.State`, `mote.StepStats` and `mote.Trajectory`.
+
+use mote_core::{Real, Simulation, State, StepStats, Vec3};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyTuple};
+
+use crate::convert::{self, vectors_to_numpy};
+use crate::errors;
+use crate::integrators;
+use crate::scene::PyScene;
+
+/// The work of one or more steps: the engine's counters and timings [s].
+#[pyclass(name = "StepStats", module = "mote", frozen)]
+#[derive(Clone)]
+pub struct PyStepStats {
+    pub inner: StepStats,
+}
+
+macro_rules! counters {
+    ($($name:ident: $doc:literal),* $(,)?) => {
+        #[pymethods]
+        impl PyStepStats {
+            $(
+                #[doc = $doc]
+                #[getter]
+                fn $name(&self) -> u64 {
+                    self.inner.$name
+                }
+            )*
+
+            /// Final Newton residual of the last step [m/s] (0 for explicit methods).
+            #[getter]
+            fn residual(&self) -> Real {
+                self.inner.residual
+            }
+
+            /// Whether every Newton solve reached its tolerance.
+            #[getter]
+            fn converged(&self) -> bool {
+                self.inner.converged
+            }
+
+            /// Time assembling Newton matrices [s].
+            #[getter]
+            fn assembly_time(&self) -> Real {
+                self.inner.assembly_time.as_secs_f64()
+            }
+
+            /// Time in numeric factorisations [s].
+            #[getter]
+            fn factorization_time(&self) -> Real {
+                self.inner.factorization_time.as_secs_f64()
+            }
+
+            /// Time in linear solves [s].
+            #[getter]
+            fn solve_time(&self) -> Real {
+                self.inner.solve_time.as_secs_f64()
+            }
+
+            /// Time in the collision pass [s].
+            #[getter]
+            fn collision_time(&self) -> Real {
+                self.inner.collision_time.as_secs_f64()
+            }
+
+            /// Every counter and timing by name.
+            fn as_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                $( d.set_item(stringify!($name), self.inner.$name)?; )*
+                d.set_item("residual", self.inner.residual)?;
+                d.set_item("converged", self.inner.converged)?;
+                d.set_item("assembly_time", self.assembly_time())?;
+                d.set_item("factorization_time", self.factorization_time())?;
+                d.set_item("solve_time", self.solve_time())?;
+                d.set_item("collision_time", self.collision_time())?;
+                Ok(d)
+            }
+
+            fn __repr__(&self) -> String {
+                let s = &self.inner;
+                let mut parts = vec![format!("steps={}", s.steps)];
+                $(
+                    if stringify!($name) != "steps" && s.$name != 0 {
+                        parts.push(format!("{}={}", stringify!($name), s.$name));
+                    }
+                )*
+                if s.newton_iterations > 0 {
+                    parts.push(format!("residual={:.3e}", s.residual));
+                }
+                parts.push(format!("converged={}", if s.converged { "True" } else { "False" }));
+                format!("mote.StepStats({})", parts.join(", "))
+            }
+        }
+    };
+}
+
+counters!(
+    steps: "Steps counted.",
+    force_evaluations: "Evaluations of the total force.",
+    jacobian_assemblies: "Assemblies of the Newton matrix.",
+    factorizations: "Sparse Cholesky numeric factorisations.",
+    projection_fallbacks: "Factorisations redone with the PSD-projected spring blocks.",
+    linear_iterations: "Conjugate-gradient iterations.",
+    newton_iterations: "Newton iterations.",
+    line_search_backtracks: "Line-search step halvings.",
+    time_of_impact_queries: "Time-of-impact queries of the collision pass.",
+    contacts: "Impacts a collider responded to.",
+    collision_substeps: "Pieces of motion after a hit.",
+    push_outs: "Particles projected out of a collider.",
+);
+
+/// A snapshot of a simulation: time [s], step count, positions (N, 3) [m], velocities
+/// (N, 3) [m/s] (copies).
+#[pyclass(name = "State", module = "mote", frozen)]
+pub struct PyState {
+    #[pyo3(get)]
+    time: Real,
+    #[pyo3(get)]
+    step: u64,
+    positions: Vec<Vec3>,
+    velocities: Vec<Vec3>,
+}
+
+#[pymethods]
+impl PyState {
+    #[new]
+    #[pyo3(signature = (time, positions, velocities, step = 0))]
+    fn new(
+        time: Real,
+        positions: &Bound<'_, PyAny>,
+        velocities: &Bound<'_, PyAny>,
+        step: u64,
+    ) -> PyResult<Self> {
+        let positions = convert::vectors(positions, "positions")?;
+        let velocities = convert::vectors(velocities, "velocities")?;
+        if positions.len() != velocities.len() {
+            return Err(convert::input(format!(
+                "velocities: {} rows for {} positions",
+                velocities.len(),
+                positions.len()
+            )));
+        }
+        Ok(PyState {
+            time,
+            step,
+            positions,
+            velocities,
+        })
+    }
+
+    /// Positions (N, 3) [m] (a copy).
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        vectors_to_numpy(py, &self.positions)
+    }
+
+    /// Velocities (N, 3) [m/s] (a copy).
+    #[getter]
+    fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        vectors_to_numpy(py, &self.velocities)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "mote.State(time={}, step={}, {} particles)",
+            self.time,
+            self.step,
+            self.positions.len()
+        )
+    }
+
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("step", self.step)?;
+        let args = (self.time, self.positions(py)?, self.velocities(py)?);
+        (args, kwargs).into_pyobject(py)
+    }
+}
+
+impl PyState {
+    fn from_core(s: &State) -> Self {
+        PyState {
+            time: s.time(),
+            step: s.step(),
+            positions: s.positions().to_vec(),
+            velocities: s.velocities().to_vec(),
+        }
+    }
+
+    fn to_core(&self) -> State {
+        let mut s = State::new(self.time, self.positions.clone(), self.velocities.clone());
+        s.set_step(self.step);
+        s
+    }
+}
+
+/// Frames recorded by `Simulation.run`: times (F,), positions and velocities (F, N, 3),
+/// total energies (F,) [J], and the StepStats of the run.
+#[pyclass(name = "Trajectory", module = "mote", frozen)]
+pub struct PyTrajectory {
+    #[pyo3(get)]
+    times: Py<PyAny>,
+    #[pyo3(get)]
+    positions: Py<PyAny>,
+    #[pyo3(get)]
+    velocities: Py<PyAny>,
+    #[pyo3(get)]
+    energies: Py<PyAny>,
+    #[pyo3(get)]
+    stats: Py<PyStepStats>,
+}
+
+#[pymethods]
+impl PyTrajectory {
+    fn __len__(&self, py: Python<'_>) -> PyResult<usize> {
+        self.times.bind(py).len()
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let shape: Vec<usize> = self.positions.bind(py).getattr("shape")?.extract()?;
+        Ok(format!(
+            "mote.Trajectory({} frames, {} particles)",
+            shape[0], shape[1]
+        ))
+    }
+}
+
+/// A scene, its current state and an integrator, stepped together in Rust. The scene is
+/// copied when the simulation is made: later changes to the Scene object do not affect it.
+#[pyclass(name = "Simulation", module = "mote")]
+pub struct PySimulation {
+    sim: Simulation,
+    /// The scene's recorded calls (for pickling) and the integrator object.
+    ops: Py<PyList>,
+    integrator: Py<PyAny>,
+}
+
+#[pymethods]
+impl PySimulation {
+    #[new]
+    #[pyo3(signature = (scene, integrator = None))]
+    fn new(
+        py: Python<'_>,
+        scene: &Bound<'_, PyScene>,
+        integrator: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let default;
+        let integrator = match integrator {
+            Some(i) => i,
+            None => {
+                default = "backward_euler".into_pyobject(py)?.into_any();
+                &default
+            }
+        };
+        let (spec, object) = integrators::resolve(integrator)?;
+        let scene = scene.borrow();
+        let ops = PyList::new(py, scene.ops.bind(py).iter())?.unbind();
+        let inner = scene.inner.clone();
+        // Preparing an implicit method builds its sparsity pattern and symbolic factorisation.
+        let sim = py.detach(|| Simulation::with_boxed(inner, spec.build()));
+        Ok(PySimulation {
+            sim,
+            ops,
+            integrator: object.unbind(),
+        })
+    }
+
+    /// Takes `steps` steps of `dt` [s] in Rust without the GIL (a Python force callback takes
+    /// it back while it runs) and returns their StepStats added up. On error the state is the
+    /// one before the failing step.
+    #[pyo3(signature = (dt, steps = 1))]
+    fn step(&mut self, py: Python<'_>, dt: Real, steps: u64) -> PyResult<PyStepStats> {
+        let sim = &mut self.sim;
+        let result = py.detach(|| sim.run(dt, steps));
+        match result {
+            Ok(inner) => Ok(PyStepStats { inner }),
+            Err(e) => Err(errors::step(py, e)),
+        }
+    }
+
+    /// Runs for `duration` [s] in steps of `dt`, recording every `record_every` steps (and
+    /// the initial state) into a Trajectory.
+    #[pyo3(signature = (duration, dt, record_every = 1))]
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        duration: Real,
+        dt: Real,
+        record_every: u64,
+    ) -> PyResult<PyTrajectory> {
+        if !(duration.is_finite() && duration >= 0.0) {
+            return Err(convert::input(format!(
+                "duration: must be finite and >= 0, got {duration}"
+            )));
+        }
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(errors::step(
+                py,
+                mote_core::StepError::InvalidTimeStep { dt },
+            ));
+        }
+        if record_every == 0 {
+            return Err(convert::input("record_every: must be >= 1, got 0".into()));
+        }
+        let steps = (duration / dt).round() as u64;
+        let n = self.sim.state().particle_count();
+        let sim = &mut self.sim;
+        let recorded = py.detach(|| -> Result<_, mote_core::StepError> {
+            let frames = (steps / record_every + 1) as usize;
+            let (mut times, mut energies) =
+                (Vec::with_capacity(frames), Vec::with_capacity(frames));
+            let mut x = Vec::with_capacity(frames * n * 3);
+            let mut v = Vec::with_capacity(frames * n * 3);
+            let mut record = |sim: &Simulation| {
+                times.push(sim.state().time());
+                energies.push(sim.energy().total());
+                x.extend(sim.state().positions().iter().flat_map(|p| [p.x, p.y, p.z]));
+                v.extend(
+                    sim.state()
+                        .velocities()
+                        .iter()
+                        .flat_map(|p| [p.x, p.y, p.z]),
+                );
+            };
+            record(sim);
+            let mut total = StepStats::default();
+            for k in 1..=steps {
+                total += sim.step(dt)?;
+                if k % record_every == 0 {
+                    record(sim);
+                }
+            }
+            Ok((times, energies, x, v, total))
+        });
+        let (times, energies, x, v, total) = recorded.map_err(|e| errors::step(py, e))?;
+        let f = times.len();
+        Ok(PyTrajectory {
+            times: PyArray1::from_vec(py, times).into_any().unbind(),
+            positions: PyArray1::from_vec(py, x)
+                .reshape([f, n, 3])?
+                .into_any()
+                .unbind(),
+            velocities: PyArray1::from_vec(py, v)
+                .reshape([f, n, 3])?
+                .into_any()
+                .unbind(),
+            energies: PyArray1::from_vec(py, energies).into_any().unbind(),
+            stats: Py::new(py, PyStepStats { inner: total })?,
+        })
+    }
+
+    /// Current positions (N, 3) [m] (a copy: later steps do not change it).
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        vectors_to_numpy(py, self.sim.state().positions())
+    }
+
+    /// Current velocities (N, 3) [m/s] (a copy).
+    #[getter]
+    fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        vectors_to_numpy(py, self.sim.state().velocities())
+    }
+
+    /// Current time [s].
+    #[getter]
+    fn time(&self) -> Real {
+        self.sim.state().time()
+    }
+
+    /// Steps taken since the initial state.
+    #[getter]
+    fn step_count(&self) -> u64 {
+        self.sim.state().step()
+    }
+
+    /// The integrator object.
+    #[getter]
+    fn integrator(&self, py: Python<'_>) -> Py<PyAny> {
+        self.integrator.clone_ref(py)
+    }
+
+    /// A copy of the current state.
+    fn state(&self) -> PyState {
+        PyState::from_core(self.sim.state())
+    }
+
+    /// Replaces the current state (from `state()` or a `mote.State`).
+    fn set_state(&mut self, py: Python<'_>, state: &Bound<'_, PyState>) -> PyResult<()> {
+        let state = state.get().to_core();
+        self.sim.set_state(state).map_err(|e| match e {
+            mote_core::StepError::Diverged {
+                particle, quantity, ..
+            } => errors::state(
+                py,
+                format!("state: particles[{particle}] {quantity} is not finite"),
+            ),
+            other => errors::step(py, other),
+        })
+    }
+
+    /// Energy of the current state [J]: kinetic, gravitational, spring and total.
+    fn energy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let e = self.sim.energy();
+        let d = PyDict::new(py);
+        d.set_item("kinetic", e.kinetic)?;
+        d.set_item("gravitational", e.gravitational)?;
+        d.set_item("spring", e.spring)?;
+        d.set_item("total", e.total())?;
+        Ok(d)
+    }
+
+    /// Total linear momentum (3,) [kg m/s].
+    fn momentum<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        convert::vector_to_numpy(py, &self.sim.momentum())
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.sim.scene();
+        format!(
+            "mote.Simulation({}, {} particles, {} springs, {} colliders, t={} s, step {})",
+            self.sim.integrator().name(),
+            s.particle_count(),
+            s.spring_count(),
+            s.collider_count(),
+            self.sim.state().time(),
+            self.sim.state().step()
+        )
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let rebuild = py.import("mote._mote")?.getattr("_simulation_from")?;
+        let ops = PyList::new(py, self.ops.bind(py).iter())?;
+        (rebuild, (ops, self.integrator.clone_ref(py), self.state())).into_pyobject(py)
+    }
+
+    fn __copy__(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let (rebuild, args): (Bound<'_, PyAny>, Bound<'_, PyTuple>) =
+            self.__reduce__(py)?.extract()?;
+        Ok(rebuild.call1(args)?.unbind())
+    }
+
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
+        self.__copy__(py)
+    }
+}
+
+/// Rebuilds a simulation from its scene's recorded calls, integrator and state (pickling).
+#[pyfunction]
+pub fn _simulation_from(
+    py: Python<'_>,
+    ops: &Bound<'_, PyList>,
+    integrator: &Bound<'_, PyAny>,
+    state: &Bound<'_, PyState>,
+) -> PyResult<PySimulation> {
+    let scene = crate::scene::_scene_from_ops(py, ops)?;
+    let mut sim = PySimulation::new(py, scene.bind(py), Some(integrator))?;
+    sim.set_state(py, state)?;
+    Ok(sim)
+}

@@ -1,0 +1,76 @@
+"""mote: particle-system simulation with a Rust core.
+
+Build a :class:`Scene` (particles, springs, colliders, forces), pick an integrator, and step a
+:class:`Simulation`; every step reports the work it did in :class:`StepStats`.
+
+>>> import mote
+>>> scene = mote.Scene(gravity=(0.0, -9.8, 0.0))
+>>> ids = scene.add_particles([[0.0, 0.0, 0.0], [0.0, -1.0, 0.0]], masses=0.1)
+>>> scene.pin(ids[0])
+>>> _ = scene.add_springs([[0, 1]], stiffness=1e3, damping=0.1)
+>>> sim = mote.Simulation(scene, mote.BackwardEuler())
+>>> stats = sim.step(1 / 60, steps=60)
+>>> round(sim.time, 6)
+1.0
+"""
+
+from ._errors import (
+    ConvergenceError,
+    DivergenceError,
+    ForceError,
+    InputError,
+    MoteError,
+    SceneError,
+    ShapeError,
+    StateError,
+    TimeStepError,
+)
+from ._mote import (
+    BackwardEuler,
+    ForwardEuler,
+    ImplicitMidpoint,
+    Rk4,
+    Scene,
+    Simulation,
+    State,
+    StepStats,
+    SymplecticEuler,
+    Trajectory,
+    VelocityVerlet,
+    __version__,
+)
+from .shapes import Box, Capsule, Compound, ConvexHull, Cylinder, HeightField, Plane, Shape, Sphere, TriMesh
+
+__all__ = [
+    "Scene",
+    "Simulation",
+    "State",
+    "StepStats",
+    "Trajectory",
+    "ForwardEuler",
+    "SymplecticEuler",
+    "VelocityVerlet",
+    "Rk4",
+    "BackwardEuler",
+    "ImplicitMidpoint",
+    "Shape",
+    "Plane",
+    "Sphere",
+    "Box",
+    "Capsule",
+    "Cylinder",
+    "ConvexHull",
+    "TriMesh",
+    "HeightField",
+    "Compound",
+    "MoteError",
+    "InputError",
+    "SceneError",
+    "ShapeError",
+    "StateError",
+    "TimeStepError",
+    "DivergenceError",
+    "ConvergenceError",
+    "ForceError",
+    "__version__",
+]

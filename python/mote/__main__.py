@@ -1,0 +1,45 @@
+"""``python -m mote demo``: the demo scene, cloth-20 hanging from two corners, stepped with
+backward Euler at 60 Hz for 2 s, with what it cost."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from . import BackwardEuler, Simulation
+from .problems import cloth
+
+
+def demo(n: int, stiffness: float, seconds: float) -> int:
+    scene = cloth(n, stiffness)
+    print(f"cloth-{n}: {scene.particle_count} particles, {scene.spring_count} springs, "
+          f"k = {stiffness:g} N, backward Euler at dt = 1/60 s")
+    sim = Simulation(scene, BackwardEuler())
+    steps = round(seconds * 60)
+    started = time.perf_counter()
+    stats = sim.step(1 / 60, steps=steps)
+    wall = time.perf_counter() - started
+    lowest = sim.positions[:, 1].min()
+    energy = sim.energy()["total"]
+    print(f"t = {sim.time:.2f} s: lowest point y = {lowest:.4f} m, energy {energy:.5f} J")
+    print(f"{stats.newton_iterations / steps:.2f} Newton iterations/step, "
+          f"{stats.factorizations} factorisations, {wall * 1e3 / steps:.2f} ms/step")
+    return 0
+
+
+def main(argv: "list[str] | None" = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m mote", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("demo", help="run the demo scene (hanging cloth)")
+    run.add_argument("--n", type=int, default=20, help="cloth size N (N x N particles)")
+    run.add_argument("--stiffness", type=float, default=1e3, help="spring stiffness k [N]")
+    run.add_argument("--seconds", type=float, default=2.0, help="simulated time [s]")
+    args = parser.parse_args(argv)
+    if args.command == "demo":
+        return demo(args.n, args.stiffness, args.seconds)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""The exception tree of mote: every error the engine reports is a ``MoteError``.
+
+Errors about what the caller passed also derive from ``ValueError``; errors about what
+happened during a step derive from ``RuntimeError``. An exception raised by a Python force
+callback is propagated unchanged, not wrapped.
+"""
+
+
+class MoteError(Exception):
+    """Base class of every mote error."""
+
+
+class InputError(MoteError, ValueError):
+    """An argument has the wrong shape or type, or cannot be read as numbers."""
+
+
+class SceneError(MoteError, ValueError):
+    """A scene description was refused (the scene is left unchanged).
+
+    The message names the particle, spring or collider and the value,
+    e.g. ``springs[12]: rest length must be finite and > 0, got 0.0``.
+    """
+
+
+class ShapeError(SceneError):
+    """A collider shape was refused (non-finite or non-positive size, bad mesh, ...)."""
+
+
+class StateError(MoteError, ValueError):
+    """A state does not fit the simulation (wrong particle count, non-finite values)."""
+
+
+class TimeStepError(MoteError, ValueError):
+    """The time step is not finite and positive."""
+
+
+class DivergenceError(MoteError, RuntimeError):
+    """A step produced a non-finite value; the state is the one before the step.
+
+    Attributes: ``step``, ``particle``, ``quantity`` (``"position"``, ``"velocity"`` or
+    ``"force"``).
+    """
+
+
+class ConvergenceError(MoteError, RuntimeError):
+    """Newton's method did not converge in an implicit step; the state is unchanged.
+
+    Attributes: ``step``, ``iterations``, ``residual`` (m/s).
+    """
+
+
+class ForceError(MoteError, RuntimeError):
+    """A force defined in Rust failed during a step. Attributes: ``step``, ``force``."""
+
+
+__all__ = [
+    "MoteError",
+    "InputError",
+    "SceneError",
+    "ShapeError",
+    "StateError",
+    "TimeStepError",
+    "DivergenceError",
+    "ConvergenceError",
+    "ForceError",
+]
