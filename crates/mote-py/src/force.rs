@@ -69,6 +69,13 @@ fn blocks(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<Mat3>> {
     Ok(data.chunks_exact(9).map(Mat3::from_row_slice).collect())
 }
 
+/// A callback returned something that is not an `(N, 3)` array of numbers: reported as
+/// `mote.ForceError` (with the step and the force's index), unlike an exception the callback
+/// raised itself, which propagates unchanged.
+fn bad_result(what: String) -> ForceError {
+    what.into()
+}
+
 impl Force for PyForce {
     fn add_forces(
         &self,
@@ -78,21 +85,21 @@ impl Force for PyForce {
         f: &mut [Vec3],
     ) -> Result<(), ForceError> {
         Python::attach(|py| {
-            let out = call(py, &self.callback, t, x, v)?;
-            let forces = convert::vectors(&out, "force callback result")?;
+            let out = call(py, &self.callback, t, x, v).map_err(wrap)?;
+            let forces = convert::vectors(&out, "returned")
+                .map_err(|e| bad_result(format!("{}", e.value(py))))?;
             if forces.len() != f.len() {
-                return Err(convert::shape_mismatch(
-                    "force callback result",
-                    &format!("({}, 3)", f.len()),
-                    &[forces.len(), 3],
-                ));
+                return Err(bad_result(format!(
+                    "returned {} forces for {} particles",
+                    forces.len(),
+                    f.len()
+                )));
             }
             for (fi, gi) in f.iter_mut().zip(&forces) {
                 *fi += gi;
             }
             Ok(())
         })
-        .map_err(wrap)
     }
 
     fn add_jacobian(
@@ -103,16 +110,19 @@ impl Force for PyForce {
         jacobian: &mut Jacobian<'_>,
     ) -> Option<Result<(), ForceError>> {
         let callable = self.jacobian.as_ref()?;
-        let result = Python::attach(|py| -> PyResult<()> {
-            let out = call(py, callable, t, x, v)?;
-            let (dfdx, dfdv): (Bound<'_, PyAny>, Bound<'_, PyAny>) = out.extract()?;
-            let dfdx = blocks(&dfdx, "jacobian dfdx", x.len())?;
-            let dfdv = blocks(&dfdv, "jacobian dfdv", x.len())?;
+        let result = Python::attach(|py| -> Result<(), ForceError> {
+            let out = call(py, callable, t, x, v).map_err(wrap)?;
+            let shaped = |e: PyErr| bad_result(format!("jacobian {}", e.value(py)));
+            let (dfdx, dfdv): (Bound<'_, PyAny>, Bound<'_, PyAny>) = out
+                .extract()
+                .map_err(|_| bad_result("jacobian: expected a pair (dfdx, dfdv)".into()))?;
+            let dfdx = blocks(&dfdx, "dfdx", x.len()).map_err(shaped)?;
+            let dfdv = blocks(&dfdv, "dfdv", x.len()).map_err(shaped)?;
             for (i, (a, b)) in dfdx.into_iter().zip(dfdv).enumerate() {
                 jacobian.add(i, i, a, b);
             }
             Ok(())
         });
-        Some(result.map_err(wrap))
+        Some(result)
     }
 }

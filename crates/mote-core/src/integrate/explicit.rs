@@ -146,7 +146,10 @@ impl Integrator for SymplecticEuler {
 /// step: the acceleration at the end of a step is kept for the start of the next, as long as
 /// the next step starts from the state this integrator wrote. Velocity-dependent forces
 /// (dampers, drag) are evaluated at the half-step velocity `v+`, which makes their
-/// contribution first order.
+/// contribution first order; and since `a(x', v+)` is then not `a(x', v')`, a scene with
+/// dampers, drag or user forces (which may depend on velocity) evaluates `a(x, v)` afresh
+/// every step (two evaluations), so that a step depends on the state alone and a run resumed
+/// from a saved state repeats bit for bit.
 #[derive(Debug, Clone, Default)]
 pub struct VelocityVerlet {
     buffers: Buffers,
@@ -186,7 +189,8 @@ impl Integrator for VelocityVerlet {
         let (x, v) = (state.positions(), state.velocities());
         let f = &mut self.buffers.f;
         let step = state.step() + 1;
-        if state.stamp == 0 || state.stamp != self.cached {
+        let reusable = !scene.has_dampers() && scene.drag() == 0.0 && scene.force_count() == 0;
+        if !reusable || state.stamp == 0 || state.stamp != self.cached {
             forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
             evaluations += 1;
         }

@@ -1,0 +1,169 @@
+"""Every exception class is reached, messages name the culprit, refused calls leave the scene
+unchanged, and a force callback's own exception propagates unchanged."""
+
+import numpy as np
+import pytest
+
+import mote
+from conftest import oscillator
+
+
+def two_particles():
+    scene = mote.Scene()
+    scene.add_particles([[0, 0, 0], [1, 0, 0]])
+    return scene
+
+
+def test_the_tree():
+    for cls in [mote.InputError, mote.SceneError, mote.StateError, mote.TimeStepError]:
+        assert issubclass(cls, mote.MoteError) and issubclass(cls, ValueError)
+    for cls in [mote.DivergenceError, mote.ConvergenceError, mote.ForceError]:
+        assert issubclass(cls, mote.MoteError) and issubclass(cls, RuntimeError)
+    assert issubclass(mote.ShapeError, mote.SceneError)
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda s: s.add_particles([[0, 0, 0], [0, 1, 0]], masses=[1.0, -2.0]), r"particles\[3\]: mass"),
+        (lambda s: s.add_particles([[0, 0, np.nan]]), r"particles\[2\]: position is not finite"),
+        (lambda s: s.add_particles([[0, 0, 0]], radii=-1.0), r"particles\[2\]: radius"),
+        (lambda s: s.add_springs([[0, 1], [0, 7]]), r"springs\[1\]: endpoint 7 out of range"),
+        (lambda s: s.add_springs([[0, 0]]), r"springs\[0\]: joins particle 0 to itself"),
+        (lambda s: s.add_springs([[0, 1]], rest_lengths=0.0), r"springs\[0\]: rest length must be finite and > 0, got 0"),
+        (lambda s: s.add_springs([[0, 1]], stiffness=-1.0), r"springs\[0\]: stiffness"),
+        (lambda s: s.add_springs([[0, 1]], damping=np.inf), r"springs\[0\]: damping"),
+        (lambda s: s.pin([0, 5]), r"particle index 5 out of range"),
+        (lambda s: s.set_drag(-1.0), r"drag"),
+        (lambda s: s.set_gravity([0, np.nan, 0]), r"gravity"),
+        (lambda s: s.add_collider(mote.Plane(), restitution=1.5), r"colliders\[0\]: restitution must be in \[0, 1\], got 1.5"),
+        (lambda s: s.add_collider(mote.Plane(), friction=-0.1), r"colliders\[0\]: friction"),
+    ],
+)
+def test_scene_errors_name_the_culprit_and_change_nothing(call, message):
+    scene = two_particles()
+    before = (scene.particle_count, scene.spring_count, scene.collider_count, repr(scene))
+    with pytest.raises(mote.SceneError, match=message):
+        call(scene)
+    assert (scene.particle_count, scene.spring_count, scene.collider_count, repr(scene)) == before
+    np.testing.assert_array_equal(scene.pinned, [False, False])
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: mote.Sphere(-1.0), "sphere: radius must be > 0, got -1"),
+        (lambda: mote.Box([1, np.nan, 1]), "box: half_extents.y is not finite"),
+        (lambda: mote.TriMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 3]]), "refers to vertex 3"),
+        (lambda: mote.TriMesh([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]]), "zero area"),
+        (lambda: mote.ConvexHull([[0, 0, 0], [1, 0, 0], [0, 1, 0]]), "not all in one plane"),
+        (lambda: mote.HeightField([[0.0, 1.0]]), "at least 2x2"),
+        (lambda: mote.TriMesh.from_obj("/nonexistent.obj"), "OBJ file"),
+        (lambda: mote.Compound([]), "no parts"),
+    ],
+)
+def test_shape_errors(make, message):
+    with pytest.raises(mote.ShapeError, match=message):
+        make()
+
+
+def test_input_state_and_time_step_errors():
+    scene = two_particles()
+    with pytest.raises(mote.InputError, match=r"velocities: expected shape \(1, 3\)"):
+        scene.add_particles([[0, 0, 0]], velocities=[[0, 0, 0], [1, 1, 1]])
+    with pytest.raises(mote.InputError, match="masses"):
+        scene.add_particles([[0, 0, 0]], masses=[1.0, 2.0])
+    with pytest.raises(mote.InputError, match="shape"):
+        scene.add_collider("not a shape")
+    assert scene.particle_count == 2 and scene.collider_count == 0
+    sim = mote.Simulation(scene, "rk4")
+    for dt in [0.0, -1.0, np.nan, np.inf]:
+        with pytest.raises(mote.TimeStepError, match="dt"):
+            sim.step(dt)
+    with pytest.raises(mote.StateError, match="particles"):
+        sim.set_state(mote.State(0.0, np.zeros((1, 3)), np.zeros((1, 3))))
+
+
+def test_divergence_names_the_step_and_the_particle():
+    scene = oscillator(k=1e30)
+    sim = mote.Simulation(scene, "forward_euler")
+    before = sim.positions
+    with pytest.raises(mote.DivergenceError) as info:
+        sim.step(1.0, steps=100)
+    err = info.value
+    assert err.particle == 1 and err.quantity in ("position", "velocity", "force") and err.step >= 1
+    assert f"step {err.step}" in str(err)
+    assert sim.step_count == err.step - 1  # the state before the failing step
+    assert np.all(np.isfinite(sim.positions)) and sim.positions.shape == before.shape
+
+
+def test_convergence_error_reports_iterations_and_residual():
+    # An elastic pendulum swinging out of plane: the spring turns during the step, so one
+    # Newton iteration cannot solve it.
+    scene = mote.Scene(gravity=(0, -9.8, 0))
+    scene.add_particles([[0, 0, 0], [1.2, 0.3, 0.1]], velocities=[[0, 0, 0], [0, 0, 2.0]])
+    scene.pin(0)
+    scene.add_springs([[0, 1]], stiffness=100.0, rest_lengths=1.0)
+    sim = mote.Simulation(scene, mote.BackwardEuler(max_iterations=1))
+    with pytest.raises(mote.ConvergenceError) as info:
+        sim.step(0.1)
+    assert info.value.iterations == 1 and info.value.residual > 0 and info.value.step == 1
+    assert sim.step_count == 0
+
+
+class Boom(Exception):
+    pass
+
+
+def test_a_force_callback_exception_propagates_unchanged():
+    raised = Boom("from the callback")
+
+    def force(x, v, t):
+        if t > 0.05:
+            raise raised
+        return np.zeros_like(x)
+
+    scene = oscillator()
+    scene.add_force(force)
+    for integrator in ["symplectic_euler", "backward_euler"]:
+        sim = mote.Simulation(scene, integrator)
+        with pytest.raises(Boom) as info:
+            sim.step(0.01, steps=100)
+        assert info.value is raised
+        assert sim.time <= 0.06 + 1e-12  # the state before the failing step
+
+
+def test_a_force_callback_returning_garbage_is_a_force_error():
+    scene = oscillator()
+    scene.add_force(lambda x, v, t: np.zeros((5, 3)))
+    with pytest.raises(mote.ForceError, match=r"forces\[0\]") as info:
+        mote.Simulation(scene, "rk4").step(0.01)
+    assert info.value.step == 1 and info.value.force == 0
+    with pytest.raises(mote.InputError):
+        scene.add_force("not callable")
+
+
+def test_a_python_force_with_and_without_jacobian_matches_the_builtin_drag():
+    """Linear drag -c v from Python (finite differences, then an analytic Jacobian) under
+    backward Euler gives the built-in drag's trajectory."""
+    c = 0.7
+    ref_scene = oscillator()
+    ref_scene.set_drag(c)
+    ref = mote.Simulation(ref_scene, mote.BackwardEuler(tolerance=1e-12))
+    ref.step(0.05, steps=40)
+
+    def drag(x, v, t):
+        return -c * v
+
+    def jacobian(x, v, t):
+        n = len(x)
+        return np.zeros((n, 3, 3)), np.tile(-c * np.eye(3), (n, 1, 1))
+
+    for jac in [None, jacobian]:
+        scene = oscillator()
+        scene.add_force(drag, jacobian=jac)
+        sim = mote.Simulation(scene, mote.BackwardEuler(tolerance=1e-12))
+        sim.step(0.05, steps=40)
+        # Finite differences: sqrt(eps) relative error in the Jacobian, which only changes how
+        # fast Newton converges, not where: the step is solved to 1e-12.
+        np.testing.assert_allclose(sim.positions, ref.positions, atol=1e-9)

@@ -1,0 +1,99 @@
+"""Physics through Python: convergence orders on the harmonic oscillator, the bouncing ball's
+apex heights, momentum conservation, and the projectile."""
+
+import math
+
+import numpy as np
+import pytest
+
+import mote
+from conftest import oscillator
+
+# Expected order and the tolerance on the measured order: the error ratio at dt and dt/2 is
+# taken in the asymptotic range (w dt = 0.01 ... 0.005), where it is within 5% of 2^p.
+ORDERS = {
+    "forward_euler": 1,
+    "symplectic_euler": 1,
+    "backward_euler": 1,
+    "velocity_verlet": 2,
+    "implicit_midpoint": 2,
+    "rk4": 4,
+}
+
+
+def tight(name):
+    """The integrator `name`, with Newton solved far below the error being measured."""
+    implicit = {"backward_euler": mote.BackwardEuler, "implicit_midpoint": mote.ImplicitMidpoint}
+    return implicit[name](tolerance=1e-13) if name in implicit else name
+
+
+def error_at(integrator, dt, t_end=1.0):
+    sim = mote.Simulation(oscillator(), tight(integrator))
+    sim.step(dt, steps=round(t_end / dt))
+    exact = 0.1 * math.cos(t_end)
+    return abs(sim.positions[1, 0] - 1.0 - exact)
+
+
+@pytest.mark.parametrize("integrator", sorted(ORDERS))
+def test_convergence_order_on_the_harmonic_oscillator(integrator):
+    dt = 0.02 if ORDERS[integrator] < 4 else 0.1
+    ratio = error_at(integrator, dt) / error_at(integrator, dt / 2)
+    order = math.log2(ratio)
+    assert abs(order - ORDERS[integrator]) < 0.07, f"{integrator}: order {order:.3f}"
+
+
+def bounce_apexes(e, dt=1e-3, t_end=2.0):
+    """Apex heights after each bounce, from the state right after it (ballistic, exact)."""
+    scene = mote.Scene(gravity=(0.0, -9.8, 0.0))
+    scene.add_particle([0.0, 1.0, 0.0])
+    scene.add_collider(mote.Plane(), restitution=e)
+    sim = mote.Simulation(scene, mote.VelocityVerlet())
+    traj = sim.run(t_end, dt)
+    vy, y = traj.velocities[:, 0, 1], traj.positions[:, 0, 1]
+    after = np.nonzero((vy[:-1] < 0) & (vy[1:] > 0))[0] + 1
+    return y[after] + vy[after] ** 2 / (2 * 9.8)
+
+
+@pytest.mark.parametrize("e", [0.5, 0.8, 1.0])
+def test_bounce_apex_heights_match_the_closed_form(e):
+    apexes = bounce_apexes(e)
+    # Bounces whose flight lasts at least 50 steps: e^k sqrt(2 h / g) * 2 >= 0.05 s.
+    count = sum(1 for k in range(1, 20) if 2 * e**k * math.sqrt(2 / 9.8) >= 0.05 and k <= len(apexes))
+    exact = np.array([e ** (2 * k) for k in range(1, count + 1)])
+    # Time of impact inside the step: O(dt^2) = 1e-6 (a naive clamp is O(dt), ~1e-3).
+    np.testing.assert_allclose(apexes[:count], exact, atol=1e-5)
+
+
+def test_momentum_is_conserved_in_a_free_spring_network(rng):
+    n = 12
+    scene = mote.Scene()
+    scene.add_particles(rng.uniform(-1, 1, (n, 3)), velocities=rng.normal(0, 1, (n, 3)),
+                        masses=rng.uniform(0.5, 2.0, n))
+    pairs = np.array([(i, j) for i in range(n) for j in range(i + 1, n) if (i + j) % 3 == 0])
+    scene.add_springs(pairs, stiffness=50.0, damping=0.2)
+    for integrator in ["symplectic_euler", "velocity_verlet", "rk4", "backward_euler", "implicit_midpoint"]:
+        sim = mote.Simulation(scene, integrator)
+        p0 = sim.momentum()
+        sim.step(0.01, steps=200)
+        # Third law: round-off only (a few ulps of the momentum scale per step).
+        np.testing.assert_allclose(sim.momentum(), p0, atol=1e-11, err_msg=integrator)
+
+
+def test_projectile_under_velocity_verlet_is_exact():
+    scene = mote.Scene(gravity=(0.0, -9.8, 0.0))
+    scene.add_particle([0, 0, 0], velocity=[3.0, 4.0, 0.0])
+    sim = mote.Simulation(scene, "velocity_verlet")
+    sim.step(0.01, steps=50)
+    t = sim.time
+    np.testing.assert_allclose(sim.positions[0], [3 * t, 4 * t - 4.9 * t * t, 0.0], atol=1e-12)
+
+
+def test_backward_euler_energy_decreases_and_midpoint_conserves_it():
+    for integrator, check in [
+        (mote.BackwardEuler(), lambda e0, e1: e1 < e0),
+        (mote.ImplicitMidpoint(tolerance=1e-13), lambda e0, e1: abs(e1 - e0) < 1e-10 * e0),
+    ]:
+        sim = mote.Simulation(oscillator(), integrator)
+        e0 = sim.energy()["total"]
+        sim.step(0.1, steps=100)
+        assert check(e0, sim.energy()["total"]), repr(integrator)
