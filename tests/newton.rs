@@ -113,3 +113,25 @@ fn a_damped_spring_settling_to_rest_converges_in_every_step() {
         assert!(stats.converged);
     }
 }
+
+/// cloth-32 at k = 1e3 buckles as it falls: the exact Newton matrix is indefinite and the
+/// projected one takes over; its steps start at the exact model's minimiser along the
+/// direction. Before that (and before the merit's rounding counted the positions) step 6 ran
+/// out of iterations; now every step of the first half second converges (14.5 iterations per
+/// step on average, measured).
+#[test]
+fn buckling_cloth_32_converges_in_every_step() {
+    let mut sim = Simulation::new(problems::cloth(32, 1e3).unwrap(), BackwardEuler::default());
+    let stats = sim.run(1.0 / 60.0, 30).unwrap();
+    assert!(stats.converged && stats.projection_fallbacks > 0);
+}
+
+/// The hanging stiff chain (k = 1e5, m = 0.01) settling at a small step, 1e-4 s: near rest the
+/// energy changes are at the rounding of the spring energies (|f| eps |y|), which the line
+/// search must recognise; before it did, step 917 ran out of iterations.
+#[test]
+fn stiff_chain_settling_at_a_small_step_converges_in_every_step() {
+    let scene = problems::chain(20, 1e5, 0.01, 0.01, 0.05).unwrap();
+    let mut sim = Simulation::new(scene, BackwardEuler::default());
+    assert!(sim.run(1e-4, 10_000).unwrap().converged);
+}

@@ -143,7 +143,10 @@ struct Merit {
     damping_own: Real,
     /// Damper dissipation with the lagged directions (of the previous iterate).
     damping_lagged: Real,
-    /// Sum of magnitudes, for the round-off slack of a comparison.
+    /// The size of the rounding of `E` in units of `eps`: the magnitudes of its terms plus
+    /// what the rounding of the velocities and positions they come from does to them (a
+    /// spring's energy changes by `|f| eps |y|` when its end positions `y` are rounded, however
+    /// small the energy itself).
     magnitude: Real,
 }
 
@@ -274,8 +277,11 @@ impl NewtonSolver {
             self.direction(scene, v, h, t, step, &mut stats)?;
             // Directional derivative of E along the correction: r . dw.
             let slope = self.slope(scene, v, h);
+            // A decrease below the merit's own rounding cannot be seen: then the merit cannot
+            // judge the step and the full Newton step is taken (the residual decides).
+            let visible = slope < -ROUNDOFF_ULPS * EPS * merit.magnitude;
             let mut alpha = 1.0;
-            if self.projected && opts.line_search && slope < 0.0 {
+            if self.projected && opts.line_search && visible {
                 // The projected matrix overstates the curvature of compressed springs, so its
                 // step falls short: start at the minimiser of the exact quadratic model along
                 // the direction (or at the cap where that curvature is negative).
@@ -287,9 +293,6 @@ impl NewtonSolver {
                 };
             }
             let mut backtracks = 0;
-            // A decrease below the merit's own rounding cannot be seen: then the merit cannot
-            // judge the step and the full Newton step is taken (the residual decides).
-            let visible = slope < -ROUNDOFF_ULPS * EPS * merit.magnitude;
             loop {
                 for (k, &p) in self.blocks.free_particles.iter().enumerate() {
                     let d = Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]);
@@ -384,7 +387,7 @@ impl NewtonSolver {
                 let kinetic = 0.5 * m[i] * dw.norm_squared();
                 let external = h * (-m[i] * g.dot(&w[i]) + 0.5 * drag * w[i].norm_squared());
                 exact += kinetic + external;
-                magnitude += kinetic + external.abs();
+                magnitude += kinetic + external.abs() + m[i] * dw.norm() * w[i].amax();
                 self.scale[i] = m[i] * dw.norm() + h * (m[i] * g.norm() + drag * w[i].norm());
             } else {
                 self.scale[i] = 0.0;
@@ -402,7 +405,7 @@ impl NewtonSolver {
             };
             let potential = spring::potential(link, e.len);
             exact += potential;
-            magnitude += potential;
+            magnitude += potential + e.f_elastic.norm() * (y[a].amax() + y[b].amax() + e.len);
             let mut fa = e.f_elastic;
             // Terms of the spring force and the rounding of the absolute positions they come
             // from: the strain of a spring far from the origin carries eps |y| / l of noise.
