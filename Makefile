@@ -1,14 +1,25 @@
-# The project's commands. `make test` is what CI runs (.ci/run).
-.PHONY: demo test bench
+# The project's commands. `make test` is what CI runs (.ci/run); the README lists both.
+.PHONY: demo test rust-test python-test bench
 
+PYTHON ?= python3
+
+# Installs the Python package (building the Rust core) and runs the demo scene.
 demo:
-	cargo run --release --example hanging_cloth
+	$(PYTHON) -m pip install . && $(PYTHON) -m mote demo
 
-test:
+# Every test, Rust and Python.
+test: rust-test python-test
+
+rust-test:
 	cargo fmt --all -- --check
 	cargo clippy --workspace --all-targets --release -- -D warnings
-	cargo test --workspace --release
+	cargo test --workspace --release --exclude mote-py
 	RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
 
+# Installs the package as a user would (pip install .) and runs its tests against it.
+python-test:
+	$(PYTHON) -m pip install --quiet ".[test]"
+	cd python/tests && $(PYTHON) -m pytest -q
+
 bench:
-	cargo bench --bench cloth
+	cargo bench --bench cloth --bench collisions

@@ -132,10 +132,14 @@ fn implicit(c: &mut Criterion) {
         }
     }
     group.finish();
-    // The split of one 30-step run per variant.
+    // The split of one 30-step run per variant (CG only at N = 32: at N = 100 a Newton step
+    // with CG takes about 30 s, measured above).
     for n in [32, 100] {
         let scene = problems::cloth(n, 1e3).unwrap();
         for (name, options) in implicit_variants() {
+            if n > 32 && name == "newton_cg" {
+                continue;
+            }
             let mut method = BackwardEuler::new(options);
             method.prepare(&scene);
             let (mut state, mut next) = (scene.initial_state(), scene.initial_state());

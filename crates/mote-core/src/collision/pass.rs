@@ -24,6 +24,8 @@ const BVH_THRESHOLD: usize = 8;
 #[derive(Debug, Clone, Default)]
 pub(crate) struct CollisionPass {
     colliders: Vec<Collider>,
+    /// Per collider: its pose if it is static (`None` for a kinematic one).
+    fixed: Vec<Option<Pose>>,
     /// Kinematic or unbounded (half-space, …) colliders.
     always: Vec<usize>,
     /// Static bounded colliders and their world boxes.
@@ -58,6 +60,11 @@ impl CollisionPass {
     /// Adds colliders (already validated) and rebuilds the candidate index.
     pub fn extend(&mut self, colliders: impl IntoIterator<Item = Collider>) {
         self.colliders.extend(colliders);
+        self.fixed = self
+            .colliders
+            .iter()
+            .map(|c| (!c.is_kinematic()).then(|| c.pose_at(0.0)))
+            .collect();
         self.always.clear();
         self.bounded.clear();
         self.boxes.clear();
@@ -98,12 +105,9 @@ impl CollisionPass {
         let collider = &self.colliders[c];
         let shape = &*collider.shape.shape;
         let interior = collider.shape.interior;
-        let pa = collider.pose_at(ta);
-        let pb = if collider.is_kinematic() {
-            collider.pose_at(tb)
-        } else {
-            pa
-        };
+        let fixed = self.fixed[c];
+        let pa = fixed.unwrap_or_else(|| collider.pose_at(ta));
+        let pb = fixed.unwrap_or_else(|| collider.pose_at(tb));
         let p0 = pa.inverse_transform_point(glam(x0));
         let d = pb.inverse_transform_point(glam(x1)) - p0;
         if interior == Interior::BelowHeightField && below_height_field(shape, p0) {
@@ -152,11 +156,7 @@ impl CollisionPass {
             (hit.time_of_impact, hit.normal1, inside)
         };
         let t = ta + s * (tb - ta);
-        let pose = if collider.is_kinematic() {
-            collider.pose_at(t)
-        } else {
-            pa
-        };
+        let pose = fixed.unwrap_or_else(|| collider.pose_at(t));
         let mut normal = nalgebra(pose.rotation * local_normal);
         // An open surface or a height field seen from either side: the normal faces the particle.
         if interior != Interior::Solid && normal.dot(&nalgebra(pose.rotation * d)) > 0.0 {
@@ -177,7 +177,7 @@ impl CollisionPass {
     fn push_out(&self, c: usize, x: &Vec3, t: Real, r: Real) -> Option<(Vec3, Vec3)> {
         let collider = &self.colliders[c];
         let shape = &*collider.shape.shape;
-        let pose = collider.pose_at(t);
+        let pose = self.fixed[c].unwrap_or_else(|| collider.pose_at(t));
         let p = pose.inverse_transform_point(glam(x));
         let proj = shape.project_local_point(p, false);
         let inside = match collider.shape.interior {
