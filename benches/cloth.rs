@@ -1,8 +1,8 @@
 //! cloth-N (`shared/scenes/cloth.md`): explicit stepping in ns per particle-step, implicit
 //! stepping in ms per step (Newton to 1e-8 and the one-iteration linearised variant, with
-//! sparse Cholesky and with conjugate gradients). After the timings, one 30-step run per
-//! implicit variant prints Newton iterations per step and the assembly / factorisation /
-//! solve split from `StepStats`.
+//! sparse Cholesky and with conjugate gradients). Before each implicit timing, one 30-step
+//! run prints Newton iterations per step and the assembly / factorisation / solve split from
+//! `StepStats`.
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -106,6 +106,34 @@ fn trajectory(scene: &mote::Scene) -> Vec<State> {
     states
 }
 
+/// Newton iterations per step and the assembly / factorisation / solve split of one 30-step
+/// run from rest.
+fn print_split(scene: &mote::Scene, n: usize, name: &str, options: NewtonOptions) {
+    let mut method = BackwardEuler::new(options);
+    method.prepare(scene);
+    let (mut state, mut next) = (scene.initial_state(), scene.initial_state());
+    let mut total = mote::StepStats::default();
+    let mut unconverged = 0;
+    for _ in 0..30 {
+        let stats = method.step(scene, &state, &mut next, IMPLICIT_DT).unwrap();
+        unconverged += u32::from(!stats.converged);
+        total += stats;
+        std::mem::swap(&mut state, &mut next);
+    }
+    let per_step = |d: Duration| d.as_secs_f64() * 1e3 / 30.0;
+    println!(
+        "cloth-{n} {name}: {:.2} Newton iterations/step ({unconverged} of 30 steps unconverged), {:.1} CG iterations/step; ms/step: assembly {:.3}, factorisation {:.3}, solve {:.3}",
+        total.newton_iterations as f64 / 30.0,
+        total.linear_iterations as f64 / 30.0,
+        per_step(total.assembly_time),
+        per_step(total.factorization_time),
+        per_step(total.solve_time),
+    );
+}
+
+/// Implicit steps at N = 32 and 100. The trajectory the steps start from, and the printed
+/// split, are computed only for the benchmarks a filter selects. Newton with CG is left out at
+/// N = 100: a step takes about 30 s there (measured), against about 9 s with Cholesky.
 fn implicit(c: &mut Criterion) {
     let mut group = c.benchmark_group("cloth/backward_euler");
     group
@@ -113,13 +141,22 @@ fn implicit(c: &mut Criterion) {
         .sample_size(10);
     for n in [32, 100] {
         let scene = problems::cloth(n, 1e3).unwrap();
-        let states = trajectory(&scene);
+        let states = std::cell::OnceCell::new();
         for (name, options) in implicit_variants() {
+            if n > 32 && name == "newton_cg" {
+                continue;
+            }
             let mut method = BackwardEuler::new(options);
             method.prepare(&scene);
             let mut next = scene.initial_state();
             let mut k = 0;
+            let mut split_printed = false;
             group.bench_function(BenchmarkId::new(name, n), |b| {
+                if !split_printed {
+                    print_split(&scene, n, name, options);
+                    split_printed = true;
+                }
+                let states = states.get_or_init(|| trajectory(&scene));
                 b.iter(|| {
                     k = (k + 1) % 30;
                     black_box(
@@ -132,36 +169,6 @@ fn implicit(c: &mut Criterion) {
         }
     }
     group.finish();
-    // The split of one 30-step run per variant (CG only at N = 32: at N = 100 a Newton step
-    // with CG takes about 30 s, measured above).
-    for n in [32, 100] {
-        let scene = problems::cloth(n, 1e3).unwrap();
-        for (name, options) in implicit_variants() {
-            if n > 32 && name == "newton_cg" {
-                continue;
-            }
-            let mut method = BackwardEuler::new(options);
-            method.prepare(&scene);
-            let (mut state, mut next) = (scene.initial_state(), scene.initial_state());
-            let mut total = mote::StepStats::default();
-            let mut unconverged = 0;
-            for _ in 0..30 {
-                let stats = method.step(&scene, &state, &mut next, IMPLICIT_DT).unwrap();
-                unconverged += u32::from(!stats.converged);
-                total += stats;
-                std::mem::swap(&mut state, &mut next);
-            }
-            let per_step = |d: Duration| d.as_secs_f64() * 1e3 / 30.0;
-            println!(
-                "cloth-{n} {name}: {:.2} Newton iterations/step ({unconverged} of 30 steps unconverged), {:.1} CG iterations/step; ms/step: assembly {:.3}, factorisation {:.3}, solve {:.3}",
-                total.newton_iterations as f64 / 30.0,
-                total.linear_iterations as f64 / 30.0,
-                per_step(total.assembly_time),
-                per_step(total.factorization_time),
-                per_step(total.solve_time),
-            );
-        }
-    }
 }
 
 criterion_group!(benches, explicit, implicit);
