@@ -22,6 +22,8 @@ from ._errors import (
     MoteError,
     SceneError,
     ShapeError,
+    StabilityError,
+    StabilityWarning,
     StateError,
     TimeStepError,
 )
@@ -72,5 +74,7 @@ __all__ = [
     "DivergenceError",
     "ConvergenceError",
     "ForceError",
+    "StabilityError",
+    "StabilityWarning",
     "__version__",
 ]

@@ -35,10 +35,11 @@ class TimeStepError(MoteError, ValueError):
 
 
 class DivergenceError(MoteError, RuntimeError):
-    """A step produced a non-finite value; the state is the one before the step.
+    """A step produced a non-finite value, or (with ``energy_guard``) the energy grew by more
+    than the guard factor; the state is the one before the step.
 
-    Attributes: ``step``, ``particle``, ``quantity`` (``"position"``, ``"velocity"`` or
-    ``"force"``).
+    Attributes: ``step``; for a non-finite value ``particle`` and ``quantity``
+    (``"position"``, ``"velocity"`` or ``"force"``); for energy growth ``ratio``.
     """
 
 
@@ -47,6 +48,16 @@ class ConvergenceError(MoteError, RuntimeError):
 
     Attributes: ``step``, ``iterations``, ``residual`` (m/s).
     """
+
+
+class StabilityError(MoteError, ValueError):
+    """An explicit integrator was given a step above the scene's stable step, and the
+    simulation was made with ``stability="refuse"``. Attributes: ``dt``, ``stable_dt``."""
+
+
+class StabilityWarning(UserWarning):
+    """An explicit integrator was given a step above the scene's stable step (the step is
+    taken; ``stability="refuse"`` refuses it instead)."""
 
 
 class ForceError(MoteError, RuntimeError):
@@ -62,5 +73,7 @@ __all__ = [
     "TimeStepError",
     "DivergenceError",
     "ConvergenceError",
+    "StabilityError",
+    "StabilityWarning",
     "ForceError",
 ]

@@ -167,3 +167,33 @@ def test_a_python_force_with_and_without_jacobian_matches_the_builtin_drag():
         # Finite differences: sqrt(eps) relative error in the Jacobian, which only changes how
         # fast Newton converges, not where: the step is solved to 1e-12.
         np.testing.assert_allclose(sim.positions, ref.positions, atol=1e-9)
+
+
+def test_stability_estimate_warning_refusal_and_energy_guard():
+    import warnings
+
+    import mote.problems as problems
+
+    scene = problems.cloth(10, 1e3)
+    stable = scene.stable_dt("symplectic_euler")
+    assert 0 < stable < 1e-3
+    assert scene.stable_dt(mote.BackwardEuler()) == float("inf")
+    assert scene.stable_dt("forward_euler") == 0.0
+    sim = mote.Simulation(scene, "symplectic_euler")
+    assert sim.stable_dt == stable
+    with pytest.warns(mote.StabilityWarning, match="implicit integrator"):
+        sim.step(2 * stable)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sim.step(2 * stable)  # warned once only
+        mote.Simulation(scene, "symplectic_euler").step(0.5 * stable)
+    strict = mote.Simulation(scene, "symplectic_euler", stability="refuse")
+    with pytest.raises(mote.StabilityError) as info:
+        strict.step(2 * stable)
+    assert info.value.stable_dt == stable and strict.step_count == 0
+    guarded = mote.Simulation(scene, "symplectic_euler", stability="ignore", energy_guard=10.0)
+    with pytest.raises(mote.DivergenceError, match="energy grew") as info:
+        guarded.step(3 * stable, steps=10_000)
+    assert info.value.ratio > 10 and guarded.step_count == info.value.step - 1
+    with pytest.raises(mote.InputError):
+        mote.Simulation(scene, "rk4", stability="maybe")

@@ -28,6 +28,12 @@ impl Energy {
     pub fn total(&self) -> Real {
         self.kinetic + self.gravitational + self.spring
     }
+
+    /// Kinetic + spring + |gravitational| \[J\]: the size of the energy, unchanged when
+    /// gravitational energy turns into kinetic.
+    pub fn scale(&self) -> Real {
+        self.kinetic + self.spring + self.gravitational.abs()
+    }
 }
 
 impl Scene {

@@ -237,6 +237,26 @@ pub enum StepError {
         /// Particles in the state.
         state_particles: usize,
     },
+    /// An explicit integrator was given a step above the scene's stable step and the
+    /// simulation was asked to refuse such steps ([`crate::StabilityCheck::Refuse`]).
+    UnstableStep {
+        /// The step given \[s\].
+        dt: Real,
+        /// The estimated largest stable step \[s\] ([`crate::Scene::stable_dt`]).
+        stable_dt: Real,
+        /// The integrator's name.
+        integrator: &'static str,
+    },
+    /// The energy grew by more than the simulation's guard factor in one step
+    /// ([`crate::Simulation::set_energy_guard`]); the state is the one before the step.
+    EnergyGrowth {
+        /// The step that failed.
+        step: u64,
+        /// Energy after the step over energy before (in magnitude).
+        ratio: Real,
+        /// The guard factor.
+        factor: Real,
+    },
     /// A user force returned an error; it is passed through unchanged.
     Force {
         /// The step that failed.
@@ -269,6 +289,31 @@ impl fmt::Display for StepError {
             } => write!(
                 f,
                 "step {step}: Newton did not converge in {iterations} iterations (residual {residual:e} m/s)"
+            ),
+            StepError::UnstableStep {
+                dt,
+                stable_dt,
+                integrator,
+            } => {
+                if *stable_dt == 0.0 {
+                    write!(
+                        f,
+                        "dt = {dt:e} s: {integrator} gains energy at every step on this scene's undamped oscillations; use an implicit integrator (backward Euler, implicit midpoint)"
+                    )
+                } else {
+                    write!(
+                        f,
+                        "dt = {dt:e} s is above the largest stable step of {integrator} for this scene, about {stable_dt:e} s: take a smaller step or an implicit integrator (backward Euler, implicit midpoint)"
+                    )
+                }
+            }
+            StepError::EnergyGrowth {
+                step,
+                ratio,
+                factor,
+            } => write!(
+                f,
+                "step {step} diverged: the energy grew {ratio:e} times in one step (the guard allows {factor}); reduce dt or use an implicit integrator"
             ),
             StepError::StateMismatch {
                 scene_particles,

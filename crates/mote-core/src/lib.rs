@@ -15,6 +15,7 @@ pub mod math;
 pub mod problems;
 pub mod scene;
 pub mod simulation;
+pub mod stability;
 pub mod state;
 
 pub use collision::{Collider, Material, Response, Shape, ShapeError};
@@ -27,5 +28,6 @@ pub use integrate::{
 };
 pub use math::{Mat3, Real, Vec3};
 pub use scene::{Particle, Scene, Spring};
-pub use simulation::Simulation;
+pub use simulation::{Simulation, StabilityCheck};
+pub use stability::FrequencyEstimate;
 pub use state::State;

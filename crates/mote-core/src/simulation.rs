@@ -7,6 +7,18 @@ use crate::math::{Real, Vec3};
 use crate::scene::Scene;
 use crate::state::State;
 
+/// What a simulation does with a step above the explicit integrator's stable step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StabilityCheck {
+    /// Take the step.
+    Ignore,
+    /// Take the step, and say once on stderr that it is above the stable step.
+    #[default]
+    Warn,
+    /// Refuse it with [`StepError::UnstableStep`].
+    Refuse,
+}
+
 /// A scene being simulated: owns the scene, the current state and the integrator.
 ///
 /// A failed step leaves the state as it was before the step.
@@ -28,6 +40,11 @@ use crate::state::State;
 #[derive(Debug)]
 pub struct Simulation {
     scene: Scene,
+    stability: StabilityCheck,
+    /// The scene's stable step for the integrator, once estimated.
+    stable_dt: Option<Real>,
+    warned: bool,
+    energy_guard: Option<Real>,
     state: State,
     next: State,
     integrator: Box<dyn Integrator>,
@@ -45,6 +62,10 @@ impl Simulation {
         integrator.prepare(&scene);
         let state = scene.initial_state();
         Simulation {
+            stability: StabilityCheck::default(),
+            stable_dt: None,
+            warned: false,
+            energy_guard: None,
             next: state.clone(),
             state,
             scene,
@@ -54,11 +75,61 @@ impl Simulation {
 
     /// Takes one step of `dt` \[s\].
     pub fn step(&mut self, dt: Real) -> Result<StepStats, StepError> {
+        if self.stability != StabilityCheck::Ignore && dt > self.stable_dt() {
+            let stable_dt = self.stable_dt();
+            let unstable = StepError::UnstableStep {
+                dt,
+                stable_dt,
+                integrator: self.integrator.name(),
+            };
+            match self.stability {
+                StabilityCheck::Refuse => return Err(unstable),
+                StabilityCheck::Warn if !self.warned => {
+                    eprintln!("mote warning: {unstable}");
+                    self.warned = true;
+                }
+                _ => {}
+            }
+        }
         let stats = self
             .integrator
             .step(&self.scene, &self.state, &mut self.next, dt)?;
+        if let Some(factor) = self.energy_guard {
+            let before = self.scene.energy(&self.state).scale();
+            let after = self.scene.energy(&self.next).scale();
+            if before > 0.0 && after > factor * before {
+                return Err(StepError::EnergyGrowth {
+                    step: self.next.step(),
+                    ratio: after / before,
+                    factor,
+                });
+            }
+        }
         std::mem::swap(&mut self.state, &mut self.next);
         Ok(stats)
+    }
+
+    /// The largest stable step of the integrator for the scene (estimated once, see
+    /// [`Scene::stable_dt`]); infinite for implicit integrators.
+    pub fn stable_dt(&mut self) -> Real {
+        if self.stable_dt.is_none() {
+            self.stable_dt = Some(self.scene.stable_dt(self.integrator.as_ref()));
+        }
+        self.stable_dt.unwrap_or(Real::INFINITY)
+    }
+
+    /// What a step above [`Simulation::stable_dt`] does (default: warn once on stderr).
+    pub fn set_stability_check(&mut self, check: StabilityCheck) {
+        self.stability = check;
+        self.warned = false;
+    }
+
+    /// Stops a step with [`StepError::EnergyGrowth`] when the energy's scale
+    /// ([`Energy::scale`]: kinetic + spring + |gravitational|, which a fall or a swing keeps
+    /// and a blow-up multiplies) grows by more than `factor` (> 1) in it; `None` turns the
+    /// guard off (the default). Not checked from a state of zero energy.
+    pub fn set_energy_guard(&mut self, factor: Option<Real>) {
+        self.energy_guard = factor;
     }
 
     /// Takes `steps` steps of `dt` \[s\] and returns their statistics added up. On error the

@@ -115,6 +115,24 @@ pub fn step(py: Python<'_>, e: StepError) -> PyErr {
             )
         }
         StepError::StateMismatch { .. } => raise(py, "StateError", message, &[]),
+        StepError::UnstableStep { dt, stable_dt, .. } => {
+            let float = |v: f64| v.into_pyobject(py).expect("float").into_any().unbind();
+            raise(
+                py,
+                "StabilityError",
+                message,
+                &[("dt", float(dt)), ("stable_dt", float(stable_dt))],
+            )
+        }
+        StepError::EnergyGrowth { step, ratio, .. } => {
+            let ratio = ratio.into_pyobject(py).expect("float").into_any().unbind();
+            raise(
+                py,
+                "DivergenceError",
+                message,
+                &[("step", int(step)), ("ratio", ratio)],
+            )
+        }
         StepError::Force {
             step,
             force,

@@ -435,6 +435,15 @@ impl PyScene {
         Ok(index as i64)
     }
 
+    /// The largest stable step [s] of `integrator` (an integrator or its name) for the scene
+    /// about its initial state, from its fastest oscillation: infinite for implicit methods
+    /// and scenes without springs, 0 for forward Euler with springs.
+    fn stable_dt(&self, py: Python<'_>, integrator: &Bound<'_, PyAny>) -> PyResult<Real> {
+        let (spec, _) = crate::integrators::resolve(integrator)?;
+        let scene = &self.inner;
+        Ok(py.detach(|| scene.stable_dt(spec.build().as_ref())))
+    }
+
     /// Number of particles.
     #[getter]
     fn particle_count(&self) -> usize {

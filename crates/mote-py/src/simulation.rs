@@ -232,6 +232,10 @@ impl PyTrajectory {
 #[pyclass(name = "Simulation", module = "mote")]
 pub struct PySimulation {
     sim: Simulation,
+    /// "warn", "refuse" or "ignore".
+    stability: &'static str,
+    warned: bool,
+    energy_guard: Option<Real>,
     /// The scene's recorded calls (for pickling) and the integrator object.
     ops: Py<PyList>,
     integrator: Py<PyAny>,
@@ -239,13 +243,36 @@ pub struct PySimulation {
 
 #[pymethods]
 impl PySimulation {
+    /// `stability`: what a step above the explicit integrator's stable step does, "warn"
+    /// (a `mote.StabilityWarning`, once), "refuse" (`mote.StabilityError`) or "ignore".
+    /// `energy_guard`: stop with `DivergenceError` when the energy grows by more than this
+    /// factor in one step.
     #[new]
-    #[pyo3(signature = (scene, integrator = None))]
+    #[pyo3(signature = (scene, integrator = None, *, stability = "warn", energy_guard = None))]
     fn new(
         py: Python<'_>,
         scene: &Bound<'_, PyScene>,
         integrator: Option<&Bound<'_, PyAny>>,
+        stability: &str,
+        energy_guard: Option<Real>,
     ) -> PyResult<Self> {
+        let stability = match stability {
+            "warn" => "warn",
+            "refuse" => "refuse",
+            "ignore" => "ignore",
+            other => {
+                return Err(convert::input(format!(
+                    "stability: expected 'warn', 'refuse' or 'ignore', got {other:?}"
+                )));
+            }
+        };
+        if let Some(f) = energy_guard {
+            if !(f.is_finite() && f > 1.0) {
+                return Err(convert::input(format!(
+                    "energy_guard: must be finite and > 1, got {f}"
+                )));
+            }
+        }
         let default;
         let integrator = match integrator {
             Some(i) => i,
@@ -259,9 +286,18 @@ impl PySimulation {
         let ops = PyList::new(py, scene.ops.bind(py).iter())?.unbind();
         let inner = scene.inner.clone();
         // Preparing an implicit method builds its sparsity pattern and symbolic factorisation.
-        let sim = py.detach(|| Simulation::with_boxed(inner, spec.build()));
+        let mut sim = py.detach(|| Simulation::with_boxed(inner, spec.build()));
+        sim.set_stability_check(if stability == "refuse" {
+            mote_core::StabilityCheck::Refuse
+        } else {
+            mote_core::StabilityCheck::Ignore
+        });
+        sim.set_energy_guard(energy_guard);
         Ok(PySimulation {
             sim,
+            stability,
+            warned: false,
+            energy_guard,
             ops,
             integrator: object.unbind(),
         })
@@ -272,6 +308,7 @@ impl PySimulation {
     /// one before the failing step.
     #[pyo3(signature = (dt, steps = 1))]
     fn step(&mut self, py: Python<'_>, dt: Real, steps: u64) -> PyResult<PyStepStats> {
+        self.check_stability(py, dt)?;
         let sim = &mut self.sim;
         let result = py.detach(|| sim.run(dt, steps));
         match result {
@@ -304,6 +341,7 @@ impl PySimulation {
         if record_every == 0 {
             return Err(convert::input("record_every: must be >= 1, got 0".into()));
         }
+        self.check_stability(py, dt)?;
         let steps = (duration / dt).round() as u64;
         let n = self.sim.state().particle_count();
         let sim = &mut self.sim;
@@ -361,6 +399,14 @@ impl PySimulation {
     #[getter]
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         vectors_to_numpy(py, self.sim.state().velocities())
+    }
+
+    /// The largest stable step [s] of the integrator for the scene (infinite for implicit
+    /// ones); estimated once, from the fastest oscillation of the initial state.
+    #[getter]
+    fn stable_dt(&mut self, py: Python<'_>) -> Real {
+        let sim = &mut self.sim;
+        py.detach(|| sim.stable_dt())
     }
 
     /// Current time [s].
@@ -432,7 +478,14 @@ impl PySimulation {
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let rebuild = py.import("mote._mote")?.getattr("_simulation_from")?;
         let ops = PyList::new(py, self.ops.bind(py).iter())?;
-        (rebuild, (ops, self.integrator.clone_ref(py), self.state())).into_pyobject(py)
+        let args = (
+            ops,
+            self.integrator.clone_ref(py),
+            self.state(),
+            self.stability,
+            self.energy_guard,
+        );
+        (rebuild, args).into_pyobject(py)
     }
 
     fn __copy__(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
@@ -446,16 +499,48 @@ impl PySimulation {
     }
 }
 
+impl PySimulation {
+    /// With stability = "warn": a `StabilityWarning` (once) for a step above the stable step.
+    fn check_stability(&mut self, py: Python<'_>, dt: Real) -> PyResult<()> {
+        if self.stability != "warn" || self.warned || !(dt > 0.0) {
+            return Ok(());
+        }
+        let stable = self.stable_dt(py);
+        if dt > stable {
+            self.warned = true;
+            let category = py.import("mote._errors")?.getattr("StabilityWarning")?;
+            let message = mote_core::StepError::UnstableStep {
+                dt,
+                stable_dt: stable,
+                integrator: self.sim.integrator().name(),
+            }
+            .to_string();
+            let message = std::ffi::CString::new(message).expect("no NUL in the message");
+            PyErr::warn(py, &category, &message, 1)?;
+        }
+        Ok(())
+    }
+}
+
 /// Rebuilds a simulation from its scene's recorded calls, integrator and state (pickling).
 #[pyfunction]
+#[pyo3(signature = (ops, integrator, state, stability = "warn", energy_guard = None))]
 pub fn _simulation_from(
     py: Python<'_>,
     ops: &Bound<'_, PyList>,
     integrator: &Bound<'_, PyAny>,
     state: &Bound<'_, PyState>,
+    stability: &str,
+    energy_guard: Option<Real>,
 ) -> PyResult<PySimulation> {
     let scene = crate::scene::_scene_from_ops(py, ops)?;
-    let mut sim = PySimulation::new(py, scene.bind(py), Some(integrator))?;
+    let mut sim = PySimulation::new(
+        py,
+        scene.bind(py),
+        Some(integrator),
+        stability,
+        energy_guard,
+    )?;
     sim.set_state(py, state)?;
     Ok(sim)
 }

@@ -62,6 +62,10 @@ impl Integrator for ForwardEuler {
     fn is_implicit(&self) -> bool {
         false
     }
+
+    fn stability_limit(&self) -> Option<Real> {
+        Some(0.0)
+    }
     fn prepare(&mut self, scene: &Scene) {
         self.buffers.prepare(scene);
     }
@@ -111,6 +115,10 @@ impl Integrator for SymplecticEuler {
     }
     fn is_implicit(&self) -> bool {
         false
+    }
+
+    fn stability_limit(&self) -> Option<Real> {
+        Some(2.0)
     }
     fn prepare(&mut self, scene: &Scene) {
         self.buffers.prepare(scene);
@@ -170,6 +178,10 @@ impl Integrator for VelocityVerlet {
     }
     fn is_implicit(&self) -> bool {
         false
+    }
+
+    fn stability_limit(&self) -> Option<Real> {
+        Some(2.0)
     }
     fn prepare(&mut self, scene: &Scene) {
         if self.buffers.prepare(scene) {
@@ -248,6 +260,10 @@ impl Integrator for Rk4 {
     }
     fn is_implicit(&self) -> bool {
         false
+    }
+
+    fn stability_limit(&self) -> Option<Real> {
+        Some(2.0 * std::f64::consts::SQRT_2)
     }
     fn prepare(&mut self, scene: &Scene) {
         if self.buffers.prepare(scene) {

@@ -68,6 +68,10 @@ impl Integrator for BackwardEuler {
     fn is_implicit(&self) -> bool {
         true
     }
+
+    fn stability_limit(&self) -> Option<Real> {
+        None
+    }
     fn prepare(&mut self, scene: &Scene) {
         self.workspace.prepare(scene, self.options);
     }
@@ -126,6 +130,10 @@ impl Integrator for ImplicitMidpoint {
     }
     fn is_implicit(&self) -> bool {
         true
+    }
+
+    fn stability_limit(&self) -> Option<Real> {
+        None
     }
     fn prepare(&mut self, scene: &Scene) {
         self.workspace.prepare(scene, self.options);

@@ -45,6 +45,11 @@ pub trait Integrator: Send + Sync + fmt::Debug {
     /// Whether the method solves a (non)linear system each step.
     fn is_implicit(&self) -> bool;
 
+    /// The largest `w dt` at which the method is stable on an undamped oscillation of
+    /// angular frequency `w` (its stability interval on the imaginary axis), or `None` if it
+    /// is stable at every step (the implicit methods). See [`Scene::stable_dt`].
+    fn stability_limit(&self) -> Option<Real>;
+
     /// Builds the buffers (and, for implicit methods, the sparsity pattern and symbolic
     /// factorisation) for `scene`. `step` calls it when the scene changed since the last
     /// preparation; calling it ahead keeps that cost out of the first step.
