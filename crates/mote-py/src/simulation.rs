@@ -502,7 +502,7 @@ impl PySimulation {
 impl PySimulation {
     /// With stability = "warn": a `StabilityWarning` (once) for a step above the stable step.
     fn check_stability(&mut self, py: Python<'_>, dt: Real) -> PyResult<()> {
-        if self.stability != "warn" || self.warned || !(dt > 0.0) {
+        if self.stability != "warn" || self.warned || dt.is_nan() || dt <= 0.0 {
             return Ok(());
         }
         let stable = self.stable_dt(py);
