@@ -1,5 +1,6 @@
 """``python -m mote demo``: the demo scene, cloth-20 hanging from two corners, stepped with
-backward Euler at 60 Hz for 2 s, with what it cost."""
+backward Euler at 60 Hz for 2 s, with what it cost. ``python -m mote report accuracy`` and
+``python -m mote report stability``: the reports (see ``mote.report``)."""
 
 from __future__ import annotations
 
@@ -29,12 +30,18 @@ def demo(n: int, stiffness: float, seconds: float) -> int:
 
 
 def main(argv: "list[str] | None" = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["report"]:
+        from .report import main as report
+
+        return report(argv[1:])
     parser = argparse.ArgumentParser(prog="python -m mote", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("demo", help="run the demo scene (hanging cloth)")
     run.add_argument("--n", type=int, default=20, help="cloth size N (N x N particles)")
     run.add_argument("--stiffness", type=float, default=1e3, help="spring stiffness k [N]")
     run.add_argument("--seconds", type=float, default=2.0, help="simulated time [s]")
+    commands.add_parser("report", help="mote report accuracy|stability [--out DIR] [--quick] ...")
     args = parser.parse_args(argv)
     if args.command == "demo":
         return demo(args.n, args.stiffness, args.seconds)

@@ -13,6 +13,7 @@ pub mod integrate;
 pub(crate) mod linsolve;
 pub mod math;
 pub mod problems;
+pub mod report;
 pub mod scene;
 pub mod simulation;
 pub mod stability;

@@ -4,6 +4,7 @@ mod convert;
 mod errors;
 mod force;
 mod integrators;
+mod report;
 mod scene;
 mod shapes;
 mod simulation;
@@ -18,6 +19,7 @@ fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulation::PyStepStats>()?;
     m.add_class::<simulation::PyTrajectory>()?;
     m.add_class::<shapes::PyShape>()?;
+    m.add_class::<report::PyProblem>()?;
     m.add_class::<integrators::PyForwardEuler>()?;
     m.add_class::<integrators::PySymplecticEuler>()?;
     m.add_class::<integrators::PyVelocityVerlet>()?;

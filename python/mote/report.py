@@ -1,0 +1,469 @@
+"""``mote report accuracy`` and ``mote report stability``: error against run time on the
+built-in problems, and stability on stiff and extreme cases. Both write CSV, JSON, a Markdown
+table and PNG pictures (with matplotlib, ``pip install .[plot]``) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence
+
+import numpy as np
+
+from . import _mote
+from ._errors import ConvergenceError, DivergenceError, MoteError
+
+INTEGRATORS = ["forward_euler", "symplectic_euler", "velocity_verlet", "rk4", "backward_euler", "implicit_midpoint"]
+LABELS = {
+    "forward_euler": "forward Euler",
+    "symplectic_euler": "symplectic Euler",
+    "velocity_verlet": "velocity Verlet",
+    "rk4": "RK4",
+    "backward_euler": "backward Euler",
+    "implicit_midpoint": "implicit midpoint",
+}
+#: Steps per sample interval of the sweep (dt = T / (20 n)), log-spaced by 2.
+SWEEP = [1, 2, 4, 8, 16, 32, 64, 128, 256, 512]
+QUICK_SWEEP = [16, 32, 64, 128]
+#: A run slower than this [s] ends the sweep of its integrator (the next would take 2x).
+BUDGET = 1.5
+#: Errors between these bounds are on the asymptotic range used to fit the order.
+ORDER_RANGE = (1e-11, 0.1)
+
+
+class Progress:
+    """A progress bar on stderr."""
+
+    def __init__(self, total: int, enabled: bool = True) -> None:
+        self.total, self.done, self.enabled = max(total, 1), 0, enabled and total > 0
+        self.started = time.perf_counter()
+
+    def step(self, label: str) -> None:
+        self.done += 1
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * self.done / self.total)
+        elapsed = time.perf_counter() - self.started
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} {elapsed:5.1f} s  {label[:40]:40s}")
+        if self.done >= self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def fitted_order(runs: Sequence[Dict[str, Any]]) -> Optional[float]:
+    """The slope of log(final error) against log(dt) over the runs on the asymptotic range
+    (the finest three with errors inside ``ORDER_RANGE``); None with fewer than two."""
+    points = sorted(
+        (r["dt"], r["final_error"]) for r in runs
+        if r["failure"] is None and ORDER_RANGE[0] < r["final_error"] < ORDER_RANGE[1]
+    )[:3]
+    if len(points) < 2:
+        return None
+    x = np.log([p[0] for p in points])
+    y = np.log([p[1] for p in points])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def cheapest(runs: Sequence[Dict[str, Any]], target: float) -> Optional[Dict[str, Any]]:
+    """The fastest run whose largest error is at most ``target``."""
+    good = [r for r in runs if r["failure"] is None and r["max_error"] <= target]
+    return min(good, key=lambda r: r["wall"]) if good else None
+
+
+def accuracy(
+    problems: Optional[Iterable[str]] = None,
+    integrators: Optional[Iterable[str]] = None,
+    out: "str | Path" = "report",
+    quick: bool = False,
+    repeats: int = 3,
+    progress: bool = True,
+) -> Dict[str, Any]:
+    """Runs the work-precision sweep and writes ``accuracy.csv``, ``accuracy.json``,
+    ``accuracy.md`` and ``accuracy_<problem>.png``; returns the JSON content."""
+    problems = list(problems or _mote.Problem.names())
+    integrators = list(integrators or INTEGRATORS)
+    sweep = QUICK_SWEEP if quick else SWEEP
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    bar = Progress(len(problems) * len(integrators) * len(sweep), progress)
+    runs: List[Dict[str, Any]] = []
+    references: Dict[str, Any] = {}
+    for name in problems:
+        problem = _mote.Problem(name)
+        reference = problem.reference()
+        references[name] = None if reference is None else {"dt": reference[0], "self_convergence": reference[1]}
+        for integrator in integrators:
+            slow = False
+            for per_sample in sweep:
+                label = f"{name} {LABELS.get(integrator, integrator)} n={per_sample}"
+                if slow:
+                    bar.step(label)
+                    continue
+                run = problem.measure(integrator, per_sample, repeats=1 if quick else repeats)
+                run["integrator"] = integrator
+                runs.append(run)
+                slow = run["wall"] > BUDGET
+                bar.step(label)
+    orders = {
+        p: {i: fitted_order([r for r in runs if r["problem"] == p and r["integrator"] == i]) for i in integrators}
+        for p in problems
+    }
+    result = {"runs": runs, "orders": orders, "references": references,
+              "cheapest": {p: {str(t): _name(cheapest([r for r in runs if r["problem"] == p], t)) for t in (1e-3, 1e-6)}
+                           for p in problems}}
+    _write_csv(out / "accuracy.csv", runs)
+    (out / "accuracy.json").write_text(json.dumps(result, indent=1, default=_json))
+    (out / "accuracy.md").write_text(_accuracy_markdown(result, problems, integrators))
+    _accuracy_plots(out, runs, problems, integrators)
+    return result
+
+
+def _name(run: Optional[Dict[str, Any]]) -> Optional[Dict[str, Any]]:
+    if run is None:
+        return None
+    return {"integrator": run["integrator"], "dt": run["dt"], "wall": run["wall"], "max_error": run["max_error"]}
+
+
+def _json(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    raise TypeError(type(value))
+
+
+def _write_csv(path: Path, rows: Sequence[Dict[str, Any]]) -> None:
+    if not rows:
+        path.write_text("")
+        return
+    keys = list(rows[0])
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: row.get(k) for k in keys})
+
+
+def _fmt(x: Optional[float], spec: str = ".2e") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return format(x, spec)
+
+
+def _accuracy_markdown(result: Dict[str, Any], problems: Sequence[str], integrators: Sequence[str]) -> str:
+    lines = ["# Accuracy: error against run time", "",
+             "Errors are position errors relative to each problem's length scale; time is the fastest of the repeats.", ""]
+    lines += ["## Measured convergence order (slope of log error against log dt)", "",
+              "| problem | " + " | ".join(LABELS.get(i, i) for i in integrators) + " |",
+              "|---|" + "---|" * len(integrators)]
+    for p in problems:
+        lines.append(f"| {p} | " + " | ".join(_fmt(result["orders"][p][i], ".2f") for i in integrators) + " |")
+    lines += ["", "## Cheapest integrator reaching a largest error of 1e-3 and of 1e-6", "",
+              "| problem | at 1e-3 | at 1e-6 |", "|---|---|---|"]
+    for p in problems:
+        cells = []
+        for t in ("0.001", "1e-06"):
+            c = result["cheapest"][p][t]
+            cells.append("none" if c is None else f"{LABELS.get(c['integrator'], c['integrator'])} (dt {c['dt']:.1e} s, {c['wall'] * 1e3:.2f} ms)")
+        lines.append(f"| {p} | {cells[0]} | {cells[1]} |")
+    for p in problems:
+        ref = result["references"][p]
+        truth = "exact solution" if ref is None else f"reference RK4 at dt = {ref['dt']:.2e} s, self-convergence {ref['self_convergence']:.1e}"
+        lines += ["", f"## {p} ({truth})", "",
+                  "| integrator | dt [s] | final error | max error | energy drift | time [ms] | force evals | Newton its | outcome |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for r in (r for r in result["runs"] if r["problem"] == p):
+            outcome = "ok" if r["failure"] is None else (f"diverged at step {r['failed_at']}" if r["failed_at"] else r["failure"])
+            lines.append(
+                f"| {LABELS.get(r['integrator'], r['integrator'])} | {r['dt']:.2e} | {_fmt(r['final_error'])} | {_fmt(r['max_error'])} | "
+                f"{_fmt(r['energy_drift'], '.1e')} | {r['wall'] * 1e3:.3f} | {r['force_evaluations']} | {r['newton_iterations']} | {outcome} |")
+    return "\n".join(lines) + "\n"
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        return plt
+    except ImportError:
+        sys.stderr.write("matplotlib not installed (pip install .[plot]): no PNG pictures\n")
+        return None
+
+
+def _accuracy_plots(out: Path, runs, problems, integrators) -> None:
+    plt = _pyplot()
+    if plt is None:
+        return
+    for p in problems:
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        for i in integrators:
+            pts = sorted((r["max_error"], r["wall"]) for r in runs
+                         if r["problem"] == p and r["integrator"] == i and r["failure"] is None
+                         and 0 < r["max_error"] < 1e3 and r["wall"] > 0)
+            if pts:
+                ax.loglog([e for e, _ in pts], [w for _, w in pts], "o-", label=LABELS.get(i, i))
+        ax.set_xlabel("largest position error (relative)")
+        ax.set_ylabel("run time [s]")
+        ax.set_title(f"work-precision: {p}")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / f"accuracy_{p}.png", dpi=100)
+        plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# Stability
+
+
+def stiff_chain(k: float) -> _mote.Scene:
+    """20 particles of 10 g hanging from a pinned anchor, springs of stiffness k, l = 0.05 m,
+    light damping (0.01 N s/m)."""
+    n, l = 20, 0.05
+    scene = _mote.Scene(gravity=(0.0, -9.8, 0.0))
+    positions = np.zeros((n + 1, 3))
+    positions[:, 1] = -l * np.arange(n + 1)
+    scene.add_particles(positions, masses=0.01)
+    scene.pin(0)
+    scene.add_springs(np.stack([np.arange(n), np.arange(1, n + 1)], axis=1), stiffness=k, damping=0.01)
+    return scene
+
+
+def cloth_scene(k: float) -> _mote.Scene:
+    from .problems import cloth
+
+    return cloth(8, k)
+
+
+#: Energy growth over a run beyond which a finite run counts as unbounded (not stable).
+UNBOUNDED = 10.0
+
+
+def _energy_scale(e: Dict[str, float]) -> float:
+    """Kinetic + spring + |gravitational| energy [J]: positive, and unchanged when a fall
+    turns gravitational energy into kinetic (so E(T)/E(0) is meaningful with gravity)."""
+    return e["kinetic"] + e["spring"] + abs(e["gravitational"])
+
+
+def _run_cell(make_scene: Callable[[], _mote.Scene], integrator: str, dt: float, steps: int) -> Dict[str, Any]:
+    """One cell: stable and bounded (energy ratio), diverged at step n, or Newton failure."""
+    scene = make_scene()
+    # An energy 1e3 times larger in one step is a blow-up, reported as a typed divergence.
+    sim = _mote.Simulation(scene, integrator, stability="ignore", energy_guard=1e3)
+    e0 = _energy_scale(sim.energy())
+    started = time.perf_counter()
+    cell: Dict[str, Any] = {"integrator": integrator, "dt": dt}
+    try:
+        sim.step(dt, steps=steps)
+        ratio = _energy_scale(sim.energy()) / e0 if e0 > 0 else float("nan")
+        bounded = not ratio > UNBOUNDED
+        cell.update(outcome="stable" if bounded else "unbounded", energy_ratio=ratio,
+                    detail=f"E(T)/E(0) = {ratio:.3g}" if bounded else f"unbounded: E(T)/E(0) = {ratio:.3g}")
+    except DivergenceError as e:
+        cell.update(outcome="diverged", step=e.step, detail=f"diverged at step {e.step}")
+    except ConvergenceError as e:
+        cell.update(outcome="newton", step=e.step, detail=f"Newton: {e.iterations} iterations, residual {e.residual:.1e} at step {e.step}")
+    except MoteError as e:
+        cell.update(outcome="error", detail=str(e))
+    cell["wall"] = time.perf_counter() - started
+    cell["finite"] = bool(np.all(np.isfinite(sim.positions)) and np.all(np.isfinite(sim.velocities)))
+    cell["stable_dt"] = scene.stable_dt(integrator)
+    return cell
+
+
+def extreme_cases(quick: bool) -> Dict[str, Callable[[], _mote.Scene]]:
+    """The extreme scenes of the stability report."""
+    from .shapes import Box, Plane, Sphere
+
+    def mass_ratio():
+        s = _mote.Scene(gravity=(0, -9.8, 0))
+        s.add_particles([[0, 0, 0], [0, -1, 0], [0, -2, 0]], masses=[1.0, 1e-6, 1e3])
+        s.pin(0)
+        s.add_springs([[0, 1], [1, 2]], stiffness=1e4)
+        return s
+
+    def rest_length(l):
+        def make():
+            s = _mote.Scene(gravity=(0, -9.8, 0))
+            s.add_particles([[0, 0, 0], [0, -l, 0]], masses=1.0)
+            s.pin(0)
+            s.add_springs([[0, 1]], stiffness=1e3)
+            return s
+        return make
+
+    def coincident():
+        s = _mote.Scene(gravity=(0, -9.8, 0))
+        s.add_particles([[0, 0, 0], [0, 0, 0], [0, -1, 0]])
+        s.pin(0)
+        s.add_springs([[0, 1], [1, 2]], stiffness=1e3, rest_lengths=[0.5, 1.0])
+        return s
+
+    def fast_into_plate():
+        s = _mote.Scene()
+        s.add_particles([[0, 10, 0]], velocities=[[0, -1e4, 0]])
+        s.add_collider(Box([1, 0.0005, 1]))
+        return s
+
+    def many_particles():
+        n = 10_000 if quick else 1_000_000
+        s = _mote.Scene(gravity=(0, -9.8, 0))
+        s.add_particles(np.random.default_rng(1).uniform(0, 1, (n, 3)))
+        return s
+
+    def inside_collider():
+        s = _mote.Scene(gravity=(0, -9.8, 0))
+        s.add_particles([[0, 0.1, 0]])
+        s.add_collider(Sphere(0.5))
+        s.add_collider(Plane())
+        return s
+
+    def pinned_only():
+        s = _mote.Scene(gravity=(0, -9.8, 0))
+        s.add_particles([[0, 0, 0], [1, 0, 0]], pinned=True)
+        s.add_springs([[0, 1]], stiffness=1e3)
+        return s
+
+    return {
+        "mass ratio 1e9": mass_ratio,
+        "rest length 1e-6 m": rest_length(1e-6),
+        "rest length 1e6 m": rest_length(1e6),
+        "coincident spring endpoints": coincident,
+        "1e4 m/s into a 1 mm plate": fast_into_plate,
+        f"{'1e4' if quick else '1e6'} particles": many_particles,
+        "particle inside a collider": inside_collider,
+        "pinned-only scene": pinned_only,
+    }
+
+
+STIFFNESSES = [1e2, 1e4, 1e6, 1e8, 1e10, 1e12]
+STEPS = [1e-4, 1e-3, 1e-2, 1e-1, 1.0]
+
+
+def stability(out: "str | Path" = "report", quick: bool = False, progress: bool = True) -> Dict[str, Any]:
+    """Runs the stability matrix and the extreme cases and writes ``stability.csv``,
+    ``stability.json``, ``stability.md`` and ``stability_<scene>.png``; returns the JSON
+    content."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ks = [1e2, 1e6, 1e10] if quick else STIFFNESSES
+    dts = [1e-3, 1e-1] if quick else STEPS
+    scenes = {"stiff chain": stiff_chain} if quick else {"stiff chain": stiff_chain, "cloth-8": cloth_scene}
+    steps = 50 if quick else 200
+    extremes = extreme_cases(quick)
+    extreme_dts = [1e-3, 1 / 60]
+    bar = Progress(len(scenes) * len(ks) * len(dts) * len(INTEGRATORS) + len(extremes) * len(extreme_dts) * len(INTEGRATORS), progress)
+    cells: List[Dict[str, Any]] = []
+    for scene_name, make in scenes.items():
+        for k in ks:
+            for dt in dts:
+                for integrator in INTEGRATORS:
+                    cell = _run_cell(lambda: make(k), integrator, dt, steps)
+                    cell.update(scene=scene_name, stiffness=k, steps=steps)
+                    cells.append(cell)
+                    bar.step(f"{scene_name} k={k:.0e} dt={dt:.0e} {integrator}")
+    extreme: List[Dict[str, Any]] = []
+    for case, make in extremes.items():
+        for dt in extreme_dts:
+            for integrator in INTEGRATORS:
+                n_steps = 3 if "particles" in case else 60
+                cell = _run_cell(make, integrator, dt, n_steps)
+                cell.update(scene=case, steps=n_steps)
+                extreme.append(cell)
+                bar.step(f"{case} {integrator}")
+    result = {"cells": cells, "extreme": extreme, "steps": steps}
+    _write_csv(out / "stability.csv", cells + extreme)
+    (out / "stability.json").write_text(json.dumps(result, indent=1, default=_json))
+    (out / "stability.md").write_text(_stability_markdown(result, scenes, ks, dts))
+    _stability_plots(out, cells, scenes, ks, dts)
+    return result
+
+
+_SYMBOL = {"stable": "ok", "unbounded": "grew", "diverged": "div", "newton": "N", "error": "err"}
+
+
+def _stability_markdown(result, scenes, ks, dts) -> str:
+    lines = ["# Stability on stiff and extreme cases", "",
+             f"Each cell: {result['steps']} steps. `ok E` stable and bounded with E(T)/E(0) = E (E the energy scale, "
+             f"kinetic + spring + |gravitational|); `grew E` finite but E grew more than {UNBOUNDED:g} times; `div n` diverged at step n "
+             "(non-finite value or energy x1e3 in one step, a typed error); `N n` Newton did not converge at step n. "
+             "No cell leaves NaN in the state.", ""]
+    for scene in scenes:
+        lines += [f"## {scene}", "", "| integrator | k [N] | " + " | ".join(f"dt {dt:g} s" for dt in dts) + " |",
+                  "|---|---|" + "---|" * len(dts)]
+        for integrator in INTEGRATORS:
+            for k in ks:
+                row = []
+                for dt in dts:
+                    c = next(c for c in result["cells"] if c["scene"] == scene and c["stiffness"] == k and c["dt"] == dt and c["integrator"] == integrator)
+                    if c["outcome"] in ("stable", "unbounded"):
+                        row.append(f"{_SYMBOL[c['outcome']]} {c['energy_ratio']:.2g}")
+                    else:
+                        row.append(f"{_SYMBOL[c['outcome']]} {c.get('step', '')}")
+                lines.append(f"| {LABELS[integrator]} | {k:.0e} | " + " | ".join(row) + " |")
+        lines.append("")
+    lines += ["## Extreme cases", "", "| case | dt [s] | " + " | ".join(LABELS[i] for i in INTEGRATORS) + " |",
+              "|---|---|" + "---|" * len(INTEGRATORS)]
+    cases = list(dict.fromkeys(c["scene"] for c in result["extreme"]))
+    for case in cases:
+        for dt in sorted({c["dt"] for c in result["extreme"] if c["scene"] == case}):
+            row = [c for c in result["extreme"] if c["scene"] == case and c["dt"] == dt]
+            lines.append(f"| {case} | {dt:.3g} | " + " | ".join(c["detail"] for c in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _stability_plots(out: Path, cells, scenes, ks, dts) -> None:
+    plt = _pyplot()
+    if plt is None:
+        return
+    from matplotlib.colors import ListedColormap
+
+    code = {"stable": 0, "newton": 1, "unbounded": 2, "diverged": 2, "error": 3}
+    cmap = ListedColormap(["#4caf50", "#ff9800", "#e53935", "#555555"])
+    for scene in scenes:
+        fig, axes = plt.subplots(2, 3, figsize=(11, 6), sharex=True, sharey=True)
+        for ax, integrator in zip(axes.flat, INTEGRATORS):
+            grid = np.array([[code[next(c for c in cells if c["scene"] == scene and c["stiffness"] == k and c["dt"] == dt
+                                         and c["integrator"] == integrator)["outcome"]] for dt in dts] for k in ks])
+            ax.imshow(grid, cmap=cmap, vmin=0, vmax=3, origin="lower", aspect="auto")
+            ax.set_title(LABELS[integrator], fontsize=9)
+            ax.set_xticks(range(len(dts)), [f"{dt:g}" for dt in dts], fontsize=7)
+            ax.set_yticks(range(len(ks)), [f"{k:.0e}" for k in ks], fontsize=7)
+        for ax in axes[-1]:
+            ax.set_xlabel("dt [s]")
+        for ax in axes[:, 0]:
+            ax.set_ylabel("k [N]")
+        fig.suptitle(f"stability: {scene} (green stable, orange Newton failed, red diverged or unbounded)")
+        fig.tight_layout()
+        fig.savefig(out / f"stability_{scene.replace(' ', '_')}.png", dpi=100)
+        plt.close(fig)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="mote report", description=__doc__)
+    sub = parser.add_subparsers(dest="report", required=True)
+    acc = sub.add_parser("accuracy", help="error against run time on the built-in problems")
+    acc.add_argument("--problems", nargs="+", choices=_mote.Problem.names())
+    acc.add_argument("--integrators", nargs="+", choices=INTEGRATORS)
+    acc.add_argument("--repeats", type=int, default=3)
+    for p in (acc, sub.add_parser("stability", help="stability on stiff and extreme cases")):
+        p.add_argument("--out", default="report", help="output directory (default: report)")
+        p.add_argument("--quick", action="store_true", help="a reduced sweep (what CI runs)")
+        p.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    if args.report == "accuracy":
+        result = accuracy(args.problems, args.integrators, args.out, args.quick, args.repeats, not args.no_progress)
+        print((Path(args.out) / "accuracy.md").read_text().split("\n## ", 3)[0:3][0])
+        for p, orders in result["orders"].items():
+            print(p, {LABELS[i]: (None if o is None else round(o, 2)) for i, o in orders.items()})
+    else:
+        stability(args.out, args.quick, not args.no_progress)
+    print(f"wrote {args.out}/{args.report}.md, .csv, .json and PNG pictures")
+    return 0

@@ -1,0 +1,69 @@
+"""The reports on a reduced sweep (what CI runs): files written, measured orders, stability of
+the implicit methods in every stiff cell, typed divergence of forward Euler, no NaN."""
+
+import csv
+import json
+
+import pytest
+
+from mote import report
+from mote.__main__ import main
+
+EXPECTED_ORDERS = {"forward_euler": 1, "backward_euler": 1, "velocity_verlet": 2, "implicit_midpoint": 2, "rk4": 4}
+
+
+@pytest.fixture(scope="module")
+def accuracy(tmp_path_factory):
+    out = tmp_path_factory.mktemp("accuracy")
+    return out, report.accuracy(["harmonic", "projectile", "stiff_chain"], out=out, quick=True, progress=False)
+
+
+def test_accuracy_orders_on_the_harmonic_oscillator(accuracy):
+    _, result = accuracy
+    for integrator, order in EXPECTED_ORDERS.items():
+        measured = result["orders"]["harmonic"][integrator]
+        assert measured is not None and abs(measured - order) < 0.2, f"{integrator}: {measured}"
+
+
+def test_accuracy_files_and_failures(accuracy):
+    out, result = accuracy
+    for name in ["accuracy.csv", "accuracy.json", "accuracy.md", "accuracy_harmonic.png"]:
+        assert (out / name).stat().st_size > 0, name
+    rows = list(csv.DictReader((out / "accuracy.csv").open()))
+    assert len(rows) == len(result["runs"])
+    json.loads((out / "accuracy.json").read_text())
+    # The stiff chain at these steps diverges under every explicit method: recorded with the
+    # step it diverged at, never dropped.
+    diverged = [r for r in result["runs"] if r["problem"] == "stiff_chain" and r["integrator"] == "forward_euler"]
+    assert diverged and all(r["failure"] and r["failed_at"] for r in diverged)
+    assert "diverged at step" in (out / "accuracy.md").read_text()
+
+
+@pytest.fixture(scope="module")
+def stability(tmp_path_factory):
+    out = tmp_path_factory.mktemp("stability")
+    return out, report.stability(out=out, quick=True, progress=False)
+
+
+def test_stability_matrix(stability):
+    out, result = stability
+    for c in result["cells"] + result["extreme"]:
+        assert c["finite"], c  # never NaN in the state
+    # Stiff cells: k >= 1e6, where the chain's explicit stable step is below 1e-5 s, under every
+    # step of the matrix.
+    stiff = [c for c in result["cells"] if c["stiffness"] >= 1e6]
+    assert stiff
+    for c in stiff:
+        if c["integrator"] in ("backward_euler", "implicit_midpoint"):
+            assert c["outcome"] == "stable", c
+        if c["integrator"] == "forward_euler":
+            assert c["outcome"] == "diverged" and c["step"] >= 1, c
+    for name in ["stability.csv", "stability.json", "stability.md", "stability_stiff_chain.png"]:
+        assert (out / name).stat().st_size > 0, name
+
+
+def test_command_line(tmp_path, capsys):
+    assert main(["report", "accuracy", "--problems", "projectile", "--integrators", "rk4", "--quick",
+                 "--no-progress", "--out", str(tmp_path)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert (tmp_path / "accuracy.md").exists()
