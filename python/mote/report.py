@@ -265,8 +265,11 @@ def _run_cell(make_scene: Callable[[], _mote.Scene], integrator: str, dt: float,
         sim.step(dt, steps=steps)
         ratio = _energy_scale(sim.energy()) / e0 if e0 > 0 else float("nan")
         bounded = not ratio > UNBOUNDED
-        cell.update(outcome="stable" if bounded else "unbounded", energy_ratio=ratio,
-                    detail=f"E(T)/E(0) = {ratio:.3g}" if bounded else f"unbounded: E(T)/E(0) = {ratio:.3g}")
+        if math.isnan(ratio):
+            detail = "stable (no dynamic energy: E(0) = 0)"
+        else:
+            detail = f"E(T)/E(0) = {ratio:.3g}" if bounded else f"unbounded: E(T)/E(0) = {ratio:.3g}"
+        cell.update(outcome="stable" if bounded else "unbounded", energy_ratio=ratio, detail=detail)
     except DivergenceError as e:
         cell.update(outcome="diverged", step=e.step, detail=f"diverged at step {e.step}")
     except ConvergenceError as e:
