@@ -4,7 +4,10 @@
 use mote::report::{self, PROBLEMS};
 use mote::{BackwardEuler, ImplicitMidpoint, Integrator, Real, Rk4, SymplecticEuler};
 
-fn order(name: &str, make: &dyn Fn() -> Box<dyn Integrator>) -> Real {
+/// Something that makes a fresh integrator.
+type Make<'a> = &'a dyn Fn() -> Box<dyn Integrator>;
+
+fn order(name: &str, make: Make<'_>) -> Real {
     let problem = report::problem(name).unwrap();
     let (truth, _) = problem.truth().unwrap();
     let coarse = report::measure(&problem, make, 32, 0, &truth);
@@ -18,12 +21,20 @@ fn every_problem_builds_and_its_truth_is_verified() {
         let problem = report::problem(name).unwrap();
         let (truth, reference) = problem.truth().unwrap();
         assert_eq!(truth.len(), report::SAMPLES + 1, "{name}");
-        assert_eq!(truth[0], problem.scene.initial_state().positions(), "{name}");
+        assert_eq!(
+            truth[0],
+            problem.scene.initial_state().positions(),
+            "{name}"
+        );
         match reference {
             // RK4 at the reference step and at twice it agree far below the errors a report
             // compares (measured 5e-11 on cloth-8, 5e-8 on the stiff chain, the worst; the
             // reference's own error is about 1/15 of that, fourth order).
-            Some(r) => assert!(r.agreement < 1e-7, "{name}: self-convergence {:e}", r.agreement),
+            Some(r) => assert!(
+                r.agreement < 1e-7,
+                "{name}: self-convergence {:e}",
+                r.agreement
+            ),
             None => assert!(problem.has_exact(), "{name}"),
         }
     }
@@ -33,7 +44,7 @@ fn every_problem_builds_and_its_truth_is_verified() {
 /// Orders on the elastic pendulum (3D, gravity, reference solution), within 0.1.
 #[test]
 fn measured_orders_on_the_elastic_pendulum() {
-    let cases: [(Real, &dyn Fn() -> Box<dyn Integrator>); 4] = [
+    let cases: [(Real, Make<'_>); 4] = [
         (1.0, &|| Box::new(SymplecticEuler::new())),
         (4.0, &|| Box::new(Rk4::new())),
         (1.0, &|| Box::new(BackwardEuler::default())),
@@ -41,6 +52,9 @@ fn measured_orders_on_the_elastic_pendulum() {
     ];
     for (expected, make) in cases {
         let measured = order("elastic_pendulum", make);
-        assert!((measured - expected).abs() < 0.1, "order {measured}, expected {expected}");
+        assert!(
+            (measured - expected).abs() < 0.1,
+            "order {measured}, expected {expected}"
+        );
     }
 }
