@@ -29,7 +29,7 @@ LABELS = {
     "implicit_midpoint": "implicit midpoint",
 }
 #: Steps per sample interval of the sweep (dt = T / (20 n)), log-spaced by 2.
-SWEEP = [1, 2, 4, 8, 16, 32, 64, 128, 256, 512]
+SWEEP = [2**k for k in range(13)]  # 1 ... 4096
 QUICK_SWEEP = [16, 32, 64, 128]
 #: A run slower than this [s] ends the sweep of its integrator (the next would take 2x).
 BUDGET = 1.5
@@ -169,7 +169,7 @@ def _accuracy_markdown(result: Dict[str, Any], problems: Sequence[str], integrat
         cells = []
         for t in ("0.001", "1e-06"):
             c = result["cheapest"][p][t]
-            cells.append("none" if c is None else f"{LABELS.get(c['integrator'], c['integrator'])} (dt {c['dt']:.1e} s, {c['wall'] * 1e3:.2f} ms)")
+            cells.append("none" if c is None else f"{LABELS.get(c['integrator'], c['integrator'])} (dt {c['dt']:.1e} s, {c['wall'] * 1e3:.3g} ms)")
         lines.append(f"| {p} | {cells[0]} | {cells[1]} |")
     for p in problems:
         ref = result["references"][p]

@@ -43,6 +43,8 @@ pub struct Problem {
     /// Whether the exact dynamics conserve energy (then the drift is reported).
     pub conserves_energy: bool,
     exact: Option<fn(Real) -> Vec<Vec3>>,
+    /// RK4 steps per sample interval of the reference (problems without a closed form).
+    reference_steps: usize,
 }
 
 impl std::fmt::Debug for Problem {
@@ -131,6 +133,7 @@ pub fn problem(name: &str) -> Option<Problem> {
         length,
         conserves_energy,
         exact,
+        reference_steps: REFERENCE_STEPS,
     };
     Some(match name {
         "harmonic" => p(
@@ -173,8 +176,16 @@ pub fn problem(name: &str) -> Option<Problem> {
             p("elastic_pendulum", scene, 2.0, 1.0, true, None)
         }
         "stiff_chain" => {
-            let scene = chain(20, 1e5, 0.01, 0.01, 0.05).expect("valid chain");
-            p("stiff_chain", scene, 2.0, 1.0, false, None)
+            let (n, k, m, l) = (20, 1e5, 0.01, 0.05);
+            let scene = chain(n, k, 0.01, m, l).expect("valid chain");
+            // Its motion is the static sag of the tip, m g l n (n + 1) / (2 k) = 1e-5 m:
+            // errors are relative to that, not to the chain's length.
+            let sag = m * GRAVITY.norm() * l * (n * (n + 1)) as Real / (2.0 * k);
+            Problem {
+                // Its fastest mode (w = 6e4 rad/s) needs a finer reference step.
+                reference_steps: 8 * REFERENCE_STEPS,
+                ..p("stiff_chain", scene, 2.0, sag, false, None)
+            }
         }
         "bouncing_ball" => {
             let mut scene = Scene::new();
@@ -234,20 +245,21 @@ impl Problem {
         }
     }
 
-    /// RK4 at `REFERENCE_STEPS` steps per sample, checked against RK4 at half as many.
+    /// RK4 at 4096 steps per sample interval (8 times more on the stiff chain), checked
+    /// against RK4 at half as many.
     pub fn reference(&self) -> Result<Reference, StepError> {
-        let fine = sample_run(self, Box::new(Rk4::new()), REFERENCE_STEPS)?;
-        let coarse = sample_run(self, Box::new(Rk4::new()), REFERENCE_STEPS / 2)?;
+        let fine = sample_run(self, Box::new(Rk4::new()), self.reference_steps)?;
+        let coarse = sample_run(self, Box::new(Rk4::new()), self.reference_steps / 2)?;
         let agreement = max_error(&fine, &coarse) / self.length;
         Ok(Reference {
-            dt: self.duration / (SAMPLES * REFERENCE_STEPS) as Real,
+            dt: self.duration / (SAMPLES * self.reference_steps) as Real,
             agreement,
             samples: fine,
         })
     }
 }
 
-/// Reference steps per sample interval (RK4).
+/// Reference steps per sample interval (RK4), by default.
 const REFERENCE_STEPS: usize = 4096;
 
 /// A reference solution and how well it is verified.
