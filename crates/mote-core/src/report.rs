@@ -182,7 +182,7 @@ pub fn problem(name: &str) -> Option<Problem> {
             // errors are relative to that, not to the chain's length.
             let sag = m * GRAVITY.norm() * l * (n * (n + 1)) as Real / (2.0 * k);
             Problem {
-                // Its fastest mode (w = 6e4 rad/s) needs a finer reference step.
+                // Its fastest mode (w = 2.8e4 rad/s) needs a finer reference step.
                 reference_steps: 8 * REFERENCE_STEPS,
                 ..p("stiff_chain", scene, 2.0, sag, false, None)
             }
