@@ -414,3 +414,32 @@ fn a_spinning_turntable_carries_a_particle_round() {
     assert!(x.z.abs() > 0.1, "not carried round: {x:?}");
     assert!(table.signed_distance(&x, 0.3) >= 0.0);
 }
+
+/// A half-space placed by rotating and moving its collider is the same surface as one given
+/// by its normal and offset: a particle dropped on either lands at the same point.
+#[test]
+fn a_placed_half_space_is_the_same_surface_as_its_normal_and_offset() {
+    let angle: Real = 0.3;
+    let n = Vec3::new(-angle.sin(), angle.cos(), 0.0);
+    let shift = Vec3::new(0.0, 0.2, 0.0);
+    let placed = Collider::new(Shape::half_space(Vec3::y(), 0.0).unwrap())
+        .rotated(Vec3::new(0.0, 0.0, angle))
+        .at(shift);
+    let direct = Collider::new(Shape::half_space(n, n.dot(&shift)).unwrap());
+    let land = |collider: Collider| {
+        let mut scene = one_particle(
+            Vec3::new(0.3, 2.0, 0.1),
+            Vec3::zeros(),
+            Vec3::new(0.0, -G, 0.0),
+        );
+        scene
+            .add_collider(collider.with_material(Material::sticky()))
+            .unwrap();
+        let mut sim = Simulation::new(scene, VelocityVerlet::new());
+        sim.run(1e-3, 1000).unwrap();
+        sim.state().positions()[0]
+    };
+    let (a, b) = (land(placed.clone()), land(direct));
+    assert!((a - b).norm() < 1e-12, "{a:?} vs {b:?}");
+    assert!((placed.signed_distance(&a, 1.0) - 1e-9).abs() < 1e-12);
+}

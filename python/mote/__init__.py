@@ -43,6 +43,9 @@ from ._mote import (
 )
 from .shapes import Box, Capsule, Compound, ConvexHull, Cylinder, HeightField, Plane, Shape, Sphere, TriMesh
 
+from . import _errors as _errors_module
+from . import shapes as _shapes_module
+
 __all__ = [
     "Scene",
     "Simulation",
@@ -55,26 +58,7 @@ __all__ = [
     "Rk4",
     "BackwardEuler",
     "ImplicitMidpoint",
-    "Shape",
-    "Plane",
-    "Sphere",
-    "Box",
-    "Capsule",
-    "Cylinder",
-    "ConvexHull",
-    "TriMesh",
-    "HeightField",
-    "Compound",
-    "MoteError",
-    "InputError",
-    "SceneError",
-    "ShapeError",
-    "StateError",
-    "TimeStepError",
-    "DivergenceError",
-    "ConvergenceError",
-    "ForceError",
-    "StabilityError",
-    "StabilityWarning",
     "__version__",
+    *_shapes_module.__all__,
+    *_errors_module.__all__,
 ]

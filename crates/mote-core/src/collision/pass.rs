@@ -26,6 +26,9 @@ pub(crate) struct CollisionPass {
     colliders: Vec<Collider>,
     /// Per collider: its pose if it is static (`None` for a kinematic one).
     fixed: Vec<Option<Pose>>,
+    /// Per collider: for a static half-space, its world outward normal and offset
+    /// (`n . x <= offset` inside), cast analytically.
+    planes: Vec<Option<(Vec3, Real)>>,
     /// Kinematic or unbounded (half-space, …) colliders.
     always: Vec<usize>,
     /// Static bounded colliders and their world boxes.
@@ -65,6 +68,18 @@ impl CollisionPass {
             .iter()
             .map(|c| (!c.is_kinematic()).then(|| c.pose_at(0.0)))
             .collect();
+        self.planes = self
+            .colliders
+            .iter()
+            .map(|c| {
+                let (n, offset) = c.shape.plane?;
+                if c.is_kinematic() {
+                    return None;
+                }
+                let n_world = c.orientation_at(0.0) * n;
+                Some((n_world, offset + n_world.dot(&c.position_at(0.0))))
+            })
+            .collect();
         self.always.clear();
         self.bounded.clear();
         self.boxes.clear();
@@ -102,6 +117,33 @@ impl CollisionPass {
 
     /// Casts particle motion `x0 -> x1` (times `ta -> tb`, radius `r`) against collider `c`.
     fn cast(&self, c: usize, x0: &Vec3, x1: &Vec3, ta: Real, tb: Real, r: Real) -> Option<Hit> {
+        if let Some((n, offset)) = self.planes[c] {
+            // A static half-space: the signed distances of the ends fix the hit.
+            let d0 = n.dot(x0) - offset - r;
+            if d0 < 0.0 {
+                return Some(Hit {
+                    collider: c,
+                    s: 0.0,
+                    normal: n,
+                    point: *x0,
+                    inside: true,
+                });
+            }
+            let d1 = n.dot(x1) - offset - r;
+            if d1 >= 0.0 {
+                return None;
+            }
+            let s = d0 / (d0 - d1);
+            let point = x0 + (x1 - x0) * s;
+            // On the surface, to rounding.
+            return Some(Hit {
+                collider: c,
+                s,
+                normal: n,
+                point: point - n * (n.dot(&point) - offset - r),
+                inside: false,
+            });
+        }
         let collider = &self.colliders[c];
         let shape = &*collider.shape.shape;
         let interior = collider.shape.interior;

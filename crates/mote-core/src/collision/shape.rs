@@ -112,6 +112,9 @@ pub struct Shape {
     pub(crate) local: Pose,
     pub(crate) interior: Interior,
     kind: &'static str,
+    /// For a half-space: its unit outward normal and offset in the shape's frame (the
+    /// collision pass answers these analytically).
+    pub(crate) plane: Option<(Vec3, Real)>,
 }
 
 impl fmt::Debug for Shape {
@@ -158,6 +161,7 @@ impl Shape {
             local: Pose::identity(),
             interior: Interior::Solid,
             kind,
+            plane: None,
         }
     }
 
@@ -185,6 +189,7 @@ impl Shape {
         let n = normal / norm;
         let mut plane = Shape::solid("half-space", SharedShape::halfspace(glam(&n)));
         plane.local = Pose::from_translation(glam(&(n * offset)));
+        plane.plane = Some((n, offset));
         Ok(plane)
     }
 
@@ -304,6 +309,7 @@ impl Shape {
                 Interior::TwoSided
             },
             kind: SHAPE,
+            plane: None,
         })
     }
 
@@ -358,6 +364,7 @@ impl Shape {
             local: Pose::identity(),
             interior: Interior::BelowHeightField,
             kind: SHAPE,
+            plane: None,
         })
     }
 
