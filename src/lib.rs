@@ -26,8 +26,12 @@
 //! Integrators: [`ForwardEuler`], [`SymplecticEuler`], [`VelocityVerlet`], [`Rk4`] (explicit:
 //! no Jacobian, no linear solve) and [`BackwardEuler`], [`ImplicitMidpoint`] (Newton on the
 //! incremental potential with faer's sparse Cholesky or conjugate gradients, see
-//! [`NewtonOptions`]). Errors are typed: [`SceneError`] when a scene is built, [`StepError`]
-//! when a step fails (the state is then left as it was).
+//! [`NewtonOptions`]). Colliders ([`Collider`], [`Shape`], [`Material`]; see [`collision`])
+//! answer particles that hit them at the time of impact, with restitution and friction.
+//! [`Scene::stable_dt`] estimates the largest stable step of an explicit method, and
+//! [`report`] holds the built-in accuracy problems. Errors are typed: [`SceneError`] and
+//! [`ShapeError`] when a scene is built, [`StepError`] when a step fails (the state is then
+//! left as it was).
 
 pub use mote_core::*;
 

@@ -1,5 +1,7 @@
 //! The mote particle-system engine: scenes of particles, gravity, drag, springs and dampers;
-//! explicit and implicit integrators; energy, momentum and work counters for every step.
+//! colliders with time-of-impact response; explicit and implicit integrators; energy,
+//! momentum, stable-step estimates and work counters for every step; built-in accuracy
+//! problems for the reports.
 //!
 //! Users normally depend on the `mote` crate, which re-exports this one.
 
