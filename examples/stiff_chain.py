@@ -7,21 +7,15 @@ large step (mote says at which step); the implicit ones stay bounded.
 
 import time
 
-import numpy as np
-
 import mote
+from mote.report import stiff_chain
 
-N, K, M, L = 20, 1e5, 0.01, 0.05
+K = 1e5
 
 
 def chain() -> mote.Scene:
-    scene = mote.Scene(gravity=(0.0, -9.8, 0.0))
-    positions = np.zeros((N + 1, 3))
-    positions[:, 1] = -L * np.arange(N + 1)
-    scene.add_particles(positions, masses=M)
-    scene.pin(0)
-    scene.add_springs(np.stack([np.arange(N), np.arange(1, N + 1)], axis=1), stiffness=K, damping=0.01)
-    return scene
+    # The stability report's stiff chain: 20 particles of 10 g, l = 0.05 m, light damping.
+    return stiff_chain(K)
 
 
 def main() -> None:

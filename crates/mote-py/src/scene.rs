@@ -11,7 +11,6 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 use crate::convert::{self, vectors_to_numpy};
 use crate::errors;
 use crate::force::PyForce;
-use crate::shapes::PyShape;
 
 /// A particle system under construction (see the `mote` package docs).
 #[pyclass(name = "Scene", module = "mote")]
@@ -333,16 +332,12 @@ impl PyScene {
         velocity: Option<&Bound<'_, PyAny>>,
         angular_velocity: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<i64> {
-        let handle = shape
-            .getattr("_handle")
-            .ok()
-            .and_then(|h| h.cast::<PyShape>().ok().map(|s| s.get().shape.clone()))
-            .ok_or_else(|| {
-                convert::input(format!(
-                    "shape: expected a mote shape (mote.Plane(...), mote.Sphere(...), ...), got {}",
-                    shape.repr().map(|r| r.to_string()).unwrap_or_default()
-                ))
-            })?;
+        let handle = crate::shapes::handle(shape).ok_or_else(|| {
+            let given = shape.repr().map(|r| r.to_string()).unwrap_or_default();
+            convert::input(format!(
+                "shape: expected a mote shape (mote.Plane(...), mote.Sphere(...), ...), got {given}"
+            ))
+        })?;
         let material = match (response, restitution) {
             (None, None) | (Some("inelastic"), None) => Material::inelastic(),
             (Some("elastic"), None) => Material::elastic(),

@@ -34,6 +34,13 @@ impl PyShape {
     }
 }
 
+/// The engine shape a `mote` shape object holds, if `obj` is one.
+pub fn handle(obj: &Bound<'_, PyAny>) -> Option<Shape> {
+    let handle = obj.getattr("_handle").ok()?;
+    let shape = handle.cast::<PyShape>().ok()?;
+    Some(shape.get().shape.clone())
+}
+
 fn item<'py>(params: &Bound<'py, PyDict>, name: &str) -> PyResult<Bound<'py, PyAny>> {
     params
         .get_item(name)?
@@ -102,10 +109,7 @@ pub fn _make_shape(py: Python<'_>, kind: &str, params: &Bound<'_, PyDict>) -> Py
                 ) = part.extract().map_err(|_| {
                     convert::input(format!("parts[{i}]: expected (shape, position, rotation)"))
                 })?;
-                let handle = shape
-                    .getattr("_handle")
-                    .ok()
-                    .and_then(|h| h.cast::<PyShape>().ok().map(|s| s.get().shape.clone()))
+                let handle = handle(&shape)
                     .ok_or_else(|| convert::input(format!("parts[{i}]: not a mote shape")))?;
                 parts.push((
                     convert::vector(&position, &format!("parts[{i}].position"))?,

@@ -257,17 +257,6 @@ impl Collider {
         if inside { -distance } else { distance }
     }
 
-    /// The collider's rotation at time `t`, as a matrix.
-    pub(crate) fn orientation_at(&self, t: Real) -> crate::math::Mat3 {
-        let q = if self.angular_velocity == Vec3::zeros() {
-            self.orientation
-        } else {
-            rotation(&(self.angular_velocity * t)) * self.orientation
-        };
-        let m = parry3d_f64::math::Mat3::from_quat(q);
-        crate::math::Mat3::from_column_slice(&m.to_cols_array())
-    }
-
     /// The pose of the parry shape at time `t`.
     pub(crate) fn pose_at(&self, t: Real) -> Pose {
         let spin = if self.angular_velocity == Vec3::zeros() {

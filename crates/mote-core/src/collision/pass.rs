@@ -72,12 +72,14 @@ impl CollisionPass {
             .colliders
             .iter()
             .map(|c| {
-                let (n, offset) = c.shape.plane?;
+                let n = c.shape.plane?;
                 if c.is_kinematic() {
                     return None;
                 }
-                let n_world = c.orientation_at(0.0) * n;
-                Some((n_world, offset + n_world.dot(&c.position_at(0.0))))
+                // parry's half-space passes through its pose's origin.
+                let pose = c.pose_at(0.0);
+                let normal = nalgebra(pose.rotation * glam(&n));
+                Some((normal, normal.dot(&nalgebra(pose.translation))))
             })
             .collect();
         self.always.clear();

@@ -112,9 +112,9 @@ pub struct Shape {
     pub(crate) local: Pose,
     pub(crate) interior: Interior,
     kind: &'static str,
-    /// For a half-space: its unit outward normal and offset in the shape's frame (the
-    /// collision pass answers these analytically).
-    pub(crate) plane: Option<(Vec3, Real)>,
+    /// For a half-space: its unit outward normal in the shape's frame (the collision pass
+    /// answers these analytically).
+    pub(crate) plane: Option<Vec3>,
 }
 
 impl fmt::Debug for Shape {
@@ -189,7 +189,7 @@ impl Shape {
         let n = normal / norm;
         let mut plane = Shape::solid("half-space", SharedShape::halfspace(glam(&n)));
         plane.local = Pose::from_translation(glam(&(n * offset)));
-        plane.plane = Some((n, offset));
+        plane.plane = Some(n);
         Ok(plane)
     }
 
