@@ -84,7 +84,8 @@ pub struct StepStats {
     /// Factorisations of the exact Newton matrix that failed (indefinite) and were redone with
     /// the positive-semidefinite projection of the spring blocks.
     pub projection_fallbacks: u64,
-    /// Iterations of the iterative linear solver (conjugate gradients).
+    /// Iterations of the iterative linear solver: conjugate gradients, or the truncated
+    /// conjugate gradients on an indefinite Newton matrix.
     pub linear_iterations: u64,
     /// Newton iterations.
     pub newton_iterations: u64,

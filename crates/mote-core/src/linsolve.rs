@@ -101,6 +101,22 @@ impl BlockMatrix {
         self.off.is_empty()
     }
 
+    /// `out = A x` for vectors of `3 * block_count()` entries.
+    pub fn mul(&self, x: &[Real], out: &mut [Real]) {
+        let block = |v: &[Real], i: usize| Vec3::new(v[3 * i], v[3 * i + 1], v[3 * i + 2]);
+        for (i, d) in self.diag.iter().enumerate() {
+            out[3 * i..3 * i + 3].copy_from_slice((d * block(x, i)).as_slice());
+        }
+        for (b, &(i, j)) in self.off.iter().zip(&self.off_rc) {
+            let yi = b * block(x, j);
+            let yj = b.transpose() * block(x, i);
+            for c in 0..3 {
+                out[3 * i + c] += yi[c];
+                out[3 * j + c] += yj[c];
+            }
+        }
+    }
+
     /// Block of the pair of free indices `(i, j)`, `i != j`, with whether it is stored
     /// transposed (`i < j`).
     pub fn pair(&self, i: usize, j: usize) -> Option<(usize, bool)> {
