@@ -115,15 +115,37 @@ fn a_damped_spring_settling_to_rest_converges_in_every_step() {
 }
 
 /// cloth-32 at k = 1e3 buckles as it falls: the exact Newton matrix is indefinite and the
-/// projected one takes over; its steps start at the exact model's minimiser along the
-/// direction. Before that (and before the merit's rounding counted the positions) step 6 ran
-/// out of iterations; now every step of the first half second converges (14.5 iterations per
-/// step on average, measured).
+/// projected one's factor preconditions truncated CG on it. Before that (and before the
+/// merit's rounding counted the positions) step 6 ran out of iterations; with the projected
+/// step alone every step converged in 14.5 iterations on average; with the truncated CG,
+/// 10.2 (measured). The bound of 12 leaves room for rounding-level changes of the path
+/// through this nonconvex problem, and fails if the inner iteration stops helping.
 #[test]
 fn buckling_cloth_32_converges_in_every_step() {
+    let steps = 30;
     let mut sim = Simulation::new(problems::cloth(32, 1e3).unwrap(), BackwardEuler::default());
-    let stats = sim.run(1.0 / 60.0, 30).unwrap();
-    assert!(stats.converged && stats.projection_fallbacks > 0);
+    let stats = sim.run(1.0 / 60.0, steps).unwrap();
+    assert!(stats.converged && stats.projection_fallbacks > 0 && stats.linear_iterations > 0);
+    let per_step = stats.newton_iterations as f64 / steps as f64;
+    assert!(per_step <= 12.0, "{per_step} Newton iterations per step");
+}
+
+/// Strong dampers next to light masses (cloth-20, c = 1 N s/m, so `dt c / m` = 67): the
+/// dampers' directions turn with the positions, which the incremental potential holds fixed.
+/// Without that derivative in the Newton operator, 5 of these 30 steps ran past 200
+/// iterations (and step 26 of cloth-100 at the benchmark's c = 0.01 past 2000); with it, 6.7
+/// iterations per step (measured). The bound of 10 fails if the derivative is dropped.
+#[test]
+fn strongly_damped_cloth_converges_in_every_step() {
+    let steps = 30;
+    let scene = problems::damped_cloth(20, 1e3, 1.0).unwrap();
+    let mut sim = Simulation::new(scene, BackwardEuler::default());
+    let stats = sim.run(1.0 / 60.0, steps).unwrap();
+    let per_step = stats.newton_iterations as f64 / steps as f64;
+    assert!(
+        stats.converged && per_step <= 10.0,
+        "{per_step} Newton iterations per step"
+    );
 }
 
 /// The hanging stiff chain (k = 1e5, m = 0.01) settling at a small step, 1e-4 s: near rest the

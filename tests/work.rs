@@ -89,7 +89,9 @@ fn implicit_step_with_springs_factorises_once_per_newton_iteration() {
             stats.jacobian_assemblies,
             stats.newton_iterations + stats.projection_fallbacks
         );
-        assert_eq!(stats.linear_iterations, 0);
+        // The cloth has dampers, so each iteration refines the factorised step by truncated
+        // CG on the Newton operator, at most 10 inner iterations.
+        assert!(stats.linear_iterations <= 10 * stats.newton_iterations);
     }
     let cg = NewtonOptions {
         linear_solver: LinearSolver::ConjugateGradient {

@@ -22,7 +22,22 @@ pub const GRAVITY: Vec3 = Vec3::new(0.0, -9.8, 0.0);
 /// # Ok::<(), mote_core::SceneError>(())
 /// ```
 pub fn cloth(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
-    cloth_grid(n, stiffness, true)
+    cloth_grid(n, stiffness, CLOTH_DAMPING, true)
+}
+
+/// Damping \[N s/m\] of every spring of [`cloth`].
+pub const CLOTH_DAMPING: Real = 0.01;
+
+/// [`cloth`] with the damping `damping` \[N s/m\] on every spring instead of
+/// [`CLOTH_DAMPING`].
+///
+/// ```
+/// let scene = mote_core::problems::damped_cloth(8, 1e3, 1.0)?;
+/// assert!(scene.springs().all(|s| s.damping == 1.0));
+/// # Ok::<(), mote_core::SceneError>(())
+/// ```
+pub fn damped_cloth(n: usize, stiffness: Real, damping: Real) -> Result<Scene, SceneError> {
+    cloth_grid(n, stiffness, damping, true)
 }
 
 /// Radius \[m\] of the sphere in [`cloth_on_sphere`].
@@ -41,7 +56,7 @@ pub const SPHERE_CENTRE: Vec3 = Vec3::new(0.5, 0.2, 0.5);
 /// # Ok::<(), mote_core::SceneError>(())
 /// ```
 pub fn cloth_on_sphere(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
-    let mut scene = cloth_grid(n, stiffness, false)?;
+    let mut scene = cloth_grid(n, stiffness, CLOTH_DAMPING, false)?;
     let rough = Material::inelastic().with_friction(0.5);
     let sphere = Shape::sphere(SPHERE_RADIUS).expect("a positive radius");
     let ground = Shape::half_space(Vec3::y(), 0.0).expect("a unit normal");
@@ -52,7 +67,7 @@ pub fn cloth_on_sphere(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
     Ok(scene)
 }
 
-fn cloth_grid(n: usize, stiffness: Real, pinned: bool) -> Result<Scene, SceneError> {
+fn cloth_grid(n: usize, stiffness: Real, damping: Real, pinned: bool) -> Result<Scene, SceneError> {
     assert!(n >= 2, "cloth needs n >= 2");
     let mut scene = Scene::new();
     scene.set_gravity(GRAVITY)?;
@@ -71,7 +86,7 @@ fn cloth_grid(n: usize, stiffness: Real, pinned: bool) -> Result<Scene, SceneErr
     let mut springs = Vec::with_capacity(6 * n * n);
     for i in 0..n {
         for j in 0..n {
-            let mut link = |a, b| springs.push(Spring::new(a, b, stiffness).with_damping(0.01));
+            let mut link = |a, b| springs.push(Spring::new(a, b, stiffness).with_damping(damping));
             if i + 1 < n {
                 link(id(i, j), id(i + 1, j));
             }

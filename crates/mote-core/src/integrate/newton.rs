@@ -13,16 +13,23 @@
 //!
 //! with `U` the spring energy and `D` the dissipation of drag and dampers (damper directions
 //! lagged at the current iterate, user forces linearised there), so the step is found by
-//! minimising `E`: Newton directions from `H dw = -r`, `H = M - h df/dv - h^2 df/dx`, and a
-//! backtracking (Armijo) line search on `E`.
+//! minimising `E`: Newton directions from the Newton operator (below), and a backtracking
+//! (Armijo) line search on `E`.
 //!
-//! Compressed springs make `H` indefinite (a buckling cloth). Then the direction comes from
-//! Steihaug's truncated conjugate gradients on the exact `H`, preconditioned by the Cholesky
-//! factor of the projected matrix (each compressed spring's block clamped to positive
-//! semidefinite): its first iterate is the projected Newton step, further ones move towards
-//! the exact Newton step, and it stops on the first direction of negative curvature. On
-//! cloth-100 (k = 1e3, dt = 1/60 s, 30 steps) this took Newton from 49.6 to 34 iterations per
-//! step on average and halved the time per step, against the projected step alone.
+//! **The direction.** `H = M - h df/dv - h^2 df/dx` is factorised by Cholesky: the exact
+//! matrix if it is positive definite, otherwise the projected one (each compressed spring's
+//! block clamped to positive semidefinite; compressed springs make `H` indefinite, as in a
+//! buckling cloth). The factorised step is then refined by Steihaug's truncated conjugate
+//! gradients on the Newton operator, preconditioned by that factor: the exact `H`, plus the
+//! symmetric part of the dampers' position derivative (their directions turn with the
+//! positions; `E` holds them fixed). It stops at the inner tolerance or on the first
+//! direction of negative curvature. Without dampers and with a positive definite `H`, the
+//! factorised step is already Newton's.
+//!
+//! On cloth-100 (k = 1e3, c = 0.01, dt = 1/60 s, 30 steps) the projected step alone took 49.6
+//! iterations per step, and 3 steps ran past the 200-iteration cap; the truncated CG on the
+//! exact `H` took 34 with one step past the cap (step 26: past 2000 too); with the dampers'
+//! derivative, every step converges (measured; `tests/newton.rs` checks smaller cases).
 
 use std::time::Instant;
 
@@ -38,12 +45,13 @@ use crate::scene::Scene;
 pub enum Hessian {
     /// The exact spring stiffness first; if the matrix is then indefinite (Cholesky fails),
     /// the projected one's factor preconditions truncated conjugate gradients on the exact
-    /// one for that iteration (counted in [`StepStats::projection_fallbacks`], with the
-    /// inner iterations in [`StepStats::linear_iterations`]).
+    /// Newton operator for that iteration (counted in [`StepStats::projection_fallbacks`],
+    /// with the inner iterations in [`StepStats::linear_iterations`]).
     #[default]
     ExactWithFallback,
-    /// Always project each spring block to positive semidefinite (clamp `1 - l/|d|` at 0):
-    /// the matrix is always positive definite and the iteration is quasi-Newton.
+    /// Always project each spring block to positive semidefinite (clamp `1 - l/|d|` at 0),
+    /// and take the factorised step as it is: the matrix is always positive definite and the
+    /// iteration is quasi-Newton.
     Projected,
 }
 
@@ -301,7 +309,7 @@ impl NewtonSolver {
         while !converged && (stats.newton_iterations as usize) < opts.max_iterations {
             stats.newton_iterations += 1;
             self.direction(scene, v, h, t, step, &mut stats)?;
-            self.truncated_newton(&mut stats);
+            self.truncated_newton(scene, h, &mut stats);
             // Directional derivative of E along the correction: r . dw.
             let slope = -dot(&self.gradient, &self.rhs);
             // A decrease below the merit's own rounding cannot be seen: then the merit cannot
@@ -312,8 +320,19 @@ impl NewtonSolver {
                 // Where the projected matrix gave the direction, start at the minimiser of the
                 // exact quadratic model along it (or at the cap where its curvature is
                 // negative): the projection overstates the curvature of compressed springs.
-                self.exact.mul(&self.rhs, &mut self.pcg[4]);
-                let curvature = dot(&self.rhs, &self.pcg[4]);
+                let dampers = self.has_dampers.then_some(self.w.as_slice());
+                let [.., q] = &mut self.pcg;
+                newton_operator(
+                    &self.exact,
+                    scene,
+                    &self.blocks,
+                    &self.y,
+                    dampers,
+                    h,
+                    &self.rhs,
+                    q,
+                );
+                let curvature = dot(&self.rhs, q);
                 alpha = if curvature > 0.0 {
                     (-slope / curvature).clamp(1.0, MAX_EXTRAPOLATION)
                 } else {
@@ -570,20 +589,21 @@ impl NewtonSolver {
         })
     }
 
-    /// Newton's correction (into `rhs`). Where the exact matrix was factorised, or the solver
-    /// is not Cholesky, it is the solution of the factorised system. Where the projected
-    /// matrix was, it is Steihaug's truncated conjugate gradients on the exact `H`,
-    /// preconditioned by the projected factor: from the projected Newton step towards the
-    /// exact one, stopping at the inner tolerance or on a direction of negative curvature
-    /// (the first direction, if it is the first).
-    fn truncated_newton(&mut self, stats: &mut StepStats) {
+    /// Newton's correction (into `rhs`). Where the exact matrix was factorised and the scene
+    /// has no dampers, it is the solution of the factorised system. Otherwise it is Steihaug's
+    /// truncated conjugate gradients on the Newton operator ([`newton_operator`]: the exact
+    /// `H`, plus the symmetric part of the dampers' position derivative), preconditioned by
+    /// the factor (of the exact matrix, or of the projected one where the exact one is
+    /// indefinite): from the factorised step towards the operator's, stopping at the inner
+    /// tolerance or on a direction of negative curvature (the first direction, if it is the
+    /// first).
+    fn truncated_newton(&mut self, scene: &Scene, h: Real, stats: &mut StepStats) {
         self.rhs.copy_from_slice(&self.newton_step);
-        let exact_hessian = self.options.hessian != Hessian::Projected;
-        let Some(cholesky) = self
-            .cholesky
-            .as_mut()
-            .filter(|_| self.projected && exact_hessian)
-        else {
+        let factor_is_operator = !self.projected && !self.has_dampers;
+        if factor_is_operator || self.options.hessian == Hessian::Projected {
+            return;
+        }
+        let Some(cholesky) = self.cholesky.as_mut() else {
             return;
         };
         let [x, r, z, p, q] = &mut self.pcg;
@@ -595,7 +615,8 @@ impl NewtonSolver {
         let mut rz = dot(r, z);
         let rz0 = rz;
         for j in 0..MAX_INNER {
-            self.exact.mul(p, q);
+            let dampers = self.has_dampers.then_some(self.w.as_slice());
+            newton_operator(&self.exact, scene, &self.blocks, &self.y, dampers, h, p, q);
             let kappa = dot(p, q);
             if kappa <= 0.0 {
                 if j == 0 {
@@ -820,5 +841,136 @@ fn dot(a: &[Real], b: &[Real]) -> Real {
 fn axpy(y: &mut [Real], a: Real, x: &[Real]) {
     for (y, x) in y.iter_mut().zip(x) {
         *y += a * x;
+    }
+}
+
+/// `q = A p` for the Newton operator `A`: the exact matrix `exact`, plus, with the iterate's
+/// velocities `dampers` where the scene has dampers, the symmetric part of `G = -h^2 df/dy`
+/// of the damper forces `f_a = -c (w_rel . u) u`: their directions `u` turn with the positions
+/// (`E` holds them fixed, so `H` lacks this). Per damper, `G = (h^2 c/|d|) [u (P w_rel)^T +
+/// (w_rel . u) P]` on `p_a - p_b`, `P = I - u u^T`. Leaving it out makes Newton stall where
+/// dampers are strong next to the masses (cloth-20 at c = 1 N s/m: 5 of 30 steps past 200
+/// iterations without it, 6.7 iterations per step with it); its antisymmetric part cannot
+/// enter a symmetric solver, and measured no better through GMRES.
+#[allow(clippy::too_many_arguments)]
+fn newton_operator(
+    exact: &BlockMatrix,
+    scene: &Scene,
+    blocks: &BlockMatrix,
+    y: &[Vec3],
+    dampers: Option<&[Vec3]>,
+    h: Real,
+    p: &[Real],
+    q: &mut [Real],
+) {
+    exact.mul(p, q);
+    let Some(w) = dampers else {
+        return;
+    };
+    let at = |v: &[Real], i: usize| match blocks.free_index[i] {
+        NONE => Vec3::zeros(),
+        k => Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]),
+    };
+    for link in scene.links().iter().filter(|l| l.c > 0.0) {
+        let (a, b) = (link.a, link.b);
+        let d = y[a] - y[b];
+        let len = d.norm();
+        if len == 0.0 {
+            continue;
+        }
+        let u = d / len;
+        let w_rel = w[a] - w[b];
+        let along = w_rel.dot(&u);
+        let transverse = w_rel - u * along;
+        let delta = at(p, a) - at(p, b);
+        let u_delta = u.dot(&delta);
+        let g = ((u * transverse.dot(&delta) + transverse * u_delta) * 0.5
+            + (delta - u * u_delta) * along)
+            * (h * h * link.c / len);
+        for (i, sign) in [(a, 1.0), (b, -1.0)] {
+            let k = blocks.free_index[i];
+            if k != NONE {
+                for c in 0..3 {
+                    q[3 * k + c] += sign * g[c];
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Newton operator is the symmetric part of the true Jacobian `dr/dw` of the damped
+    /// spring residual: its quadratic form matches central differences of `r` to their error,
+    /// and without the dampers' position derivative it does not.
+    #[test]
+    fn newton_operator_is_the_symmetric_part_of_the_jacobian() {
+        let scene = crate::problems::damped_cloth(5, 1e3, 1.0).unwrap();
+        let n = scene.particle_count();
+        let x = scene.initial_state().positions().to_vec();
+        let wave = |i: usize, f: Real| (i as Real * f).sin();
+        let v: Vec<Vec3> = (0..n)
+            .map(|i| Vec3::new(wave(i, 0.37), wave(i, 0.71), wave(i, 1.3)))
+            .collect();
+        let h = 1.0 / 60.0;
+        let mut solver = NewtonSolver::new(&scene, NewtonOptions::default());
+        let free = solver.blocks.free_particles.clone();
+        let d: Vec<Real> = (0..3 * free.len()).map(|k| wave(k, 0.913)).collect();
+        // r(w + t d) . d at the iterate w = v + t d.
+        let along = |t: Real, solver: &mut NewtonSolver| {
+            for (k, &p) in free.iter().enumerate() {
+                solver.w[p] = v[p] + Vec3::new(d[3 * k], d[3 * k + 1], d[3 * k + 2]) * t;
+            }
+            solver.evaluate(&scene, &x, &v, h, 0.0, 1, false).unwrap();
+            solver.accept_trial();
+            let r: Vec<Vec3> = free
+                .iter()
+                .map(|&p| solver.residual(&scene, &v, h, p))
+                .collect();
+            (0..free.len())
+                .map(|k| r[k].dot(&Vec3::new(d[3 * k], d[3 * k + 1], d[3 * k + 2])))
+                .sum::<Real>()
+        };
+        let eps = 1e-5;
+        let fd = (along(eps, &mut solver) - along(-eps, &mut solver)) / (2.0 * eps);
+        along(0.0, &mut solver);
+        assemble(
+            &mut solver.exact,
+            &scene,
+            &solver.y,
+            &solver.jacobian,
+            h,
+            false,
+        );
+        let mut q = vec![0.0; d.len()];
+        let (y, w) = (&solver.y, &solver.w);
+        newton_operator(
+            &solver.exact,
+            &scene,
+            &solver.blocks,
+            y,
+            Some(w),
+            h,
+            &d,
+            &mut q,
+        );
+        let with = dot(&d, &q);
+        newton_operator(
+            &solver.exact,
+            &scene,
+            &solver.blocks,
+            y,
+            None,
+            h,
+            &d,
+            &mut q,
+        );
+        let without = dot(&d, &q);
+        // Central differences of a smooth residual: error O(eps^2), measured 2e-11 relative.
+        assert!((with - fd).abs() <= 1e-8 * fd.abs(), "{with} vs {fd}");
+        // The dampers' position derivative is 5e-4 of this quadratic form (measured).
+        assert!((without - fd).abs() > 1e-4 * fd.abs(), "{without} vs {fd}");
     }
 }
