@@ -65,8 +65,8 @@ fn explicit(c: &mut Criterion) {
 }
 
 /// The implicit variants. Unconverged steps are accepted (and counted in the printed split):
-/// Newton does not reach 1e-8 within its 200 iterations in some steps of cloth-100, and the
-/// benchmark must still time the rest.
+/// Newton with Cholesky converges in every step of cloth-32 and cloth-100, but CG's inexact
+/// solves need not, and the benchmark must still time them.
 fn implicit_variants() -> [(&'static str, NewtonOptions); 3] {
     let cg = LinearSolver::ConjugateGradient {
         tolerance: 1e-6,
