@@ -84,7 +84,8 @@ pub enum LinearSolver {
 /// strain, and damper terms): the last term is the round-off level of `r_i`, below which no
 /// iteration can go (a stiff chain hanging at rest starts there), and 64 allows a few ulps of
 /// error in each of its terms. It also stops when the correction is at round-off relative to
-/// `w`.
+/// `w`. It takes at least one iteration unless the residual is zero: the floor is a
+/// conservative bound, which on cloth-100 at k = 1e9 exceeds the residual of gravity itself.
 ///
 /// ```
 /// use mote_core::{BackwardEuler, NewtonOptions};
@@ -98,8 +99,10 @@ pub struct NewtonOptions {
     pub tolerance: Real,
     /// Absolute tolerance on the residual [m/s] (default 0).
     pub absolute_tolerance: Real,
-    /// Iteration cap per step (default 200: on cloth-20 at dt = 1/60 s over 2 s, for k from
-    /// 1e3 to 1e9, Newton took 6 to 20 iterations per step on average and at most 108).
+    /// Iteration cap per step (default 200: at dt = 1/60 s, Newton took 5.6 to 21 iterations
+    /// per step on average and at most 61 on cloth-20 over 2 s for k from 1e3 to 1e9, 10 to
+    /// 31 and at most 118 on cloth-32 over 0.5 s, and 27 and at most 99 on cloth-100 at
+    /// k = 1e3).
     pub max_iterations: usize,
     /// Backtracking line search on the incremental potential (default on).
     pub line_search: bool,
@@ -305,7 +308,10 @@ impl NewtonSolver {
         self.accept_trial();
         let r0 = self.residual_norm(scene, v, h);
         let threshold = opts.tolerance * r0 + opts.absolute_tolerance;
-        let mut converged = self.converged(scene, v, h, threshold);
+        // At least one iteration unless the residual is zero: the round-off floor is a
+        // conservative bound, and on cloth-100 at k = 1e9 it exceeds the residual of gravity
+        // itself (5.7 against 0.16 m/s), where stopping at once leaves the cloth in the air.
+        let mut converged = r0 == 0.0;
         while !converged && (stats.newton_iterations as usize) < opts.max_iterations {
             stats.newton_iterations += 1;
             self.direction(scene, v, h, t, step, &mut stats)?;
