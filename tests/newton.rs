@@ -148,6 +148,35 @@ fn strongly_damped_cloth_converges_in_every_step() {
     );
 }
 
+/// Far from the origin a very stiff spring's round-off floor (64 eps times the size of the
+/// residual's terms, here 0.47 m/s) exceeds the whole residual of gravity (h g = 0.163 m/s).
+/// Newton must still take its step: a pendulum released level drops by h^2 g in its first
+/// backward Euler step, less the rod's geometric correction of relative size
+/// (h^2 g / l)^2 / 2 = 3.7e-6, instead of hanging in the air as it did when the floor stopped
+/// the iteration before it began (0 iterations, no drop).
+#[test]
+fn a_stiff_pendulum_far_from_the_origin_falls() {
+    let far = 1e6;
+    let mut scene = Scene::new();
+    scene.set_gravity(problems::GRAVITY).unwrap();
+    let anchor = Particle::new(Vec3::new(far, 0.0, 0.0)).pinned();
+    scene.add_particle(anchor).unwrap();
+    let bob = Particle::new(Vec3::new(far + 1.0, 0.0, 0.0));
+    scene.add_particle(bob).unwrap();
+    scene.add_spring(Spring::new(0, 1, 1e9)).unwrap();
+    let dt = 1.0 / 60.0;
+    let mut sim = Simulation::new(scene, BackwardEuler::default());
+    let stats = sim.step(dt).unwrap();
+    let drop = -sim.state().positions()[1].y;
+    let free_fall = dt * dt * 9.8;
+    assert!(stats.newton_iterations >= 1);
+    // Measured 3.7e-6 below free fall: the rod's correction; 1e-5 bounds it.
+    assert!(
+        (drop - free_fall).abs() <= 1e-5 * free_fall,
+        "drop {drop:e}"
+    );
+}
+
 /// The hanging stiff chain (k = 1e5, m = 0.01) settling at a small step, 1e-4 s: near rest the
 /// energy changes are at the rounding of the spring energies (|f| eps |y|), which the line
 /// search must recognise; before it did, step 917 ran out of iterations.
