@@ -30,6 +30,11 @@
 //! iterations per step, and 3 steps ran past the 200-iteration cap; the truncated CG on the
 //! exact `H` took 34 with one step past the cap (step 26: past 2000 too); with the dampers'
 //! derivative, every step converges (measured; `tests/newton.rs` checks smaller cases).
+//!
+//! **Known limit.** Very stiff cloth swinging about its pins: on cloth-100 at k >= 1e5 some of
+//! the first steps still run past the cap (measured: 2 of the first 19 at k = 1e5, 4 of 30 at
+//! 1e9), since a straight Newton step stretches the stiff springs a rotation would not, and
+//! the line search shortens it. Set [`NewtonOptions::accept_unconverged`] to go on.
 
 use std::time::Instant;
 
