@@ -291,29 +291,14 @@ impl LinOp<Real> for Operator<'_> {
     fn ncols(&self) -> usize {
         3 * self.0.block_count()
     }
-    fn apply(
-        &self,
-        mut out: MatMut<'_, Real>,
-        rhs: MatRef<'_, Real>,
-        _par: Par,
-        _s: &mut MemStack,
-    ) {
-        let m = self.0;
-        let x = column(rhs);
-        for (i, d) in m.diag.iter().enumerate() {
-            let yi = d * x.block(i);
-            for c in 0..3 {
-                out[(3 * i + c, 0)] = yi[c];
-            }
-        }
-        for (b, &(i, j)) in m.off.iter().zip(&m.off_rc) {
-            let yi = b * x.block(j);
-            let yj = b.transpose() * x.block(i);
-            for c in 0..3 {
-                out[(3 * i + c, 0)] += yi[c];
-                out[(3 * j + c, 0)] += yj[c];
-            }
-        }
+    fn apply(&self, out: MatMut<'_, Real>, rhs: MatRef<'_, Real>, _par: Par, _s: &mut MemStack) {
+        // faer's CG keeps its vectors in column-major workspace, so its columns are slices.
+        let x = rhs.col(0).try_as_col_major().expect("a contiguous column");
+        let y = out
+            .col_mut(0)
+            .try_as_col_major_mut()
+            .expect("a contiguous column");
+        self.0.mul(x.as_slice(), y.as_slice_mut());
     }
     fn conj_apply(&self, out: MatMut<'_, Real>, rhs: MatRef<'_, Real>, par: Par, s: &mut MemStack) {
         self.apply(out, rhs, par, s)

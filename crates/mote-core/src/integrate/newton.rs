@@ -192,10 +192,11 @@ pub(crate) struct NewtonSolver {
     projected: bool,
     /// The exact matrix `H` at the current iterate (`blocks` holds the projected one).
     exact: BlockMatrix,
-    // Per free unknown: `-r`, the factorised solution for it, and Steihaug's x, r, z, p, q.
+    // Per free unknown: `-r`, the factorised solution for it, and Steihaug's r, z, p, q (its
+    // iterate is built in `rhs`).
     gradient: Vec<Real>,
     newton_step: Vec<Real>,
-    pcg: [Vec<Real>; 5],
+    pcg: [Vec<Real>; 4],
     // Per particle.
     w: Vec<Vec3>,
     w_trial: Vec<Vec3>,
@@ -333,16 +334,7 @@ impl NewtonSolver {
                 // negative): the projection overstates the curvature of compressed springs.
                 let dampers = self.has_dampers.then_some(self.w.as_slice());
                 let [.., q] = &mut self.pcg;
-                newton_operator(
-                    &self.exact,
-                    scene,
-                    &self.blocks,
-                    &self.y,
-                    dampers,
-                    h,
-                    &self.rhs,
-                    q,
-                );
+                newton_operator(&self.exact, scene, &self.y, dampers, h, &self.rhs, q);
                 let curvature = dot(&self.rhs, q);
                 alpha = if curvature > 0.0 {
                     (-slope / curvature).clamp(1.0, MAX_EXTRAPOLATION)
@@ -609,7 +601,7 @@ impl NewtonSolver {
     /// tolerance or on a direction of negative curvature (the first direction, if it is the
     /// first).
     fn truncated_newton(&mut self, scene: &Scene, h: Real, stats: &mut StepStats) {
-        self.rhs.copy_from_slice(&self.newton_step);
+        // `rhs` holds the factorised step; CG builds its iterate there.
         let factor_is_operator = !self.projected && !self.has_dampers;
         if factor_is_operator || self.options.hessian == Hessian::Projected {
             return;
@@ -617,7 +609,8 @@ impl NewtonSolver {
         let Some(cholesky) = self.cholesky.as_mut() else {
             return;
         };
-        let [x, r, z, p, q] = &mut self.pcg;
+        let [r, z, p, q] = &mut self.pcg;
+        let x = &mut self.rhs;
         let started = Instant::now();
         x.fill(0.0);
         r.copy_from_slice(&self.gradient);
@@ -627,7 +620,7 @@ impl NewtonSolver {
         let rz0 = rz;
         for j in 0..MAX_INNER {
             let dampers = self.has_dampers.then_some(self.w.as_slice());
-            newton_operator(&self.exact, scene, &self.blocks, &self.y, dampers, h, p, q);
+            newton_operator(&self.exact, scene, &self.y, dampers, h, p, q);
             let kappa = dot(p, q);
             if kappa <= 0.0 {
                 if j == 0 {
@@ -652,7 +645,6 @@ impl NewtonSolver {
             rz = rz_next;
         }
         stats.solve_time += started.elapsed();
-        self.rhs.copy_from_slice(x);
     }
 
     /// Solves the factorised system for `rhs` in place, with the exact matrix or the projected
@@ -867,7 +859,6 @@ fn axpy(y: &mut [Real], a: Real, x: &[Real]) {
 fn newton_operator(
     exact: &BlockMatrix,
     scene: &Scene,
-    blocks: &BlockMatrix,
     y: &[Vec3],
     dampers: Option<&[Vec3]>,
     h: Real,
@@ -878,7 +869,7 @@ fn newton_operator(
     let Some(w) = dampers else {
         return;
     };
-    let at = |v: &[Real], i: usize| match blocks.free_index[i] {
+    let at = |v: &[Real], i: usize| match exact.free_index[i] {
         NONE => Vec3::zeros(),
         k => Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]),
     };
@@ -899,7 +890,7 @@ fn newton_operator(
             + (delta - u * u_delta) * along)
             * (h * h * link.c / len);
         for (i, sign) in [(a, 1.0), (b, -1.0)] {
-            let k = blocks.free_index[i];
+            let k = exact.free_index[i];
             if k != NONE {
                 for c in 0..3 {
                     q[3 * k + c] += sign * g[c];
@@ -957,27 +948,9 @@ mod tests {
         );
         let mut q = vec![0.0; d.len()];
         let (y, w) = (&solver.y, &solver.w);
-        newton_operator(
-            &solver.exact,
-            &scene,
-            &solver.blocks,
-            y,
-            Some(w),
-            h,
-            &d,
-            &mut q,
-        );
+        newton_operator(&solver.exact, &scene, y, Some(w), h, &d, &mut q);
         let with = dot(&d, &q);
-        newton_operator(
-            &solver.exact,
-            &scene,
-            &solver.blocks,
-            y,
-            None,
-            h,
-            &d,
-            &mut q,
-        );
+        newton_operator(&solver.exact, &scene, y, None, h, &d, &mut q);
         let without = dot(&d, &q);
         // Central differences of a smooth residual: error O(eps^2), measured 2e-11 relative.
         assert!((with - fd).abs() <= 1e-8 * fd.abs(), "{with} vs {fd}");
