@@ -118,7 +118,7 @@ fn a_damped_spring_settling_to_rest_converges_in_every_step() {
 /// projected one's factor preconditions truncated CG on it. Before that (and before the
 /// merit's rounding counted the positions) step 6 ran out of iterations; with the projected
 /// step alone every step converged in 14.5 iterations on average; with the truncated CG,
-/// 10.2 (measured). The bound of 12 leaves room for rounding-level changes of the path
+/// 10.2; with the predicted tensions as well, 9.5 (measured). The bound of 12 leaves room for rounding-level changes of the path
 /// through this nonconvex problem, and fails if the inner iteration stops helping.
 #[test]
 fn buckling_cloth_32_converges_in_every_step() {
@@ -185,4 +185,66 @@ fn stiff_chain_settling_at_a_small_step_converges_in_every_step() {
     let scene = problems::chain(20, 1e5, 0.01, 0.01, 0.05).unwrap();
     let mut sim = Simulation::new(scene, BackwardEuler::default());
     assert!(sim.run(1e-4, 10_000).unwrap().converged);
+}
+
+/// A net of structural springs alone (20 x 20 particles of 1/400 kg, k = 1e9, pinned at two
+/// corners like cloth-N, no shear or bend springs) at dt = 1/60 s. With each spring's
+/// transverse stiffness taken at the tension its length gives, Newton took 315, 239 and 245
+/// iterations in the first three steps (the lengths an iterate overshoots to make that
+/// stiffness far too large); at the tension the linearisation predicts, 143, 6 and 7
+/// (measured). The bound of 20 on the later steps fails with the former. The net must also
+/// barely stretch, and fall, held only at its corners.
+#[test]
+fn a_stiff_structural_net_converges_in_every_step() {
+    let n = 20;
+    let k = 1e9;
+    let spacing = 1.0 / (n - 1) as f64;
+    let mut scene = Scene::new();
+    scene.set_gravity(problems::GRAVITY).unwrap();
+    for i in 0..n {
+        for j in 0..n {
+            let position = Vec3::new(i as f64 * spacing, 1.0, j as f64 * spacing);
+            let mut particle = Particle::new(position).with_mass(1.0 / (n * n) as f64);
+            if j == 0 && (i == 0 || i == n - 1) {
+                particle = particle.pinned();
+            }
+            scene.add_particle(particle).unwrap();
+        }
+    }
+    for i in 0..n {
+        for j in 0..n {
+            if i + 1 < n {
+                scene
+                    .add_spring(Spring::new(i * n + j, (i + 1) * n + j, k))
+                    .unwrap();
+            }
+            if j + 1 < n {
+                scene
+                    .add_spring(Spring::new(i * n + j, i * n + j + 1, k))
+                    .unwrap();
+            }
+        }
+    }
+    let steps = 3;
+    let dt = 1.0 / 60.0;
+    let mut sim = Simulation::new(scene.clone(), BackwardEuler::default());
+    for step in 0..steps {
+        let stats = sim.step(dt).unwrap_or_else(|e| panic!("{e}"));
+        println!("step {step}: {} Newton iterations", stats.newton_iterations);
+        assert!(step == 0 || stats.newton_iterations <= 20);
+    }
+    let x = sim.state().positions();
+    let strain = scene
+        .springs()
+        .map(|s| ((x[s.a] - x[s.b]).norm() * (n - 1) as f64 - 1.0).abs())
+        .fold(0.0, f64::max);
+    let drop = 1.0 - x.iter().map(|p| p.y).sum::<f64>() / x.len() as f64;
+    println!("largest strain {strain:e}, centre of mass dropped {drop:e} m");
+    // Measured 6.2e-7: the springs at the pins hold their neighbours' weight at a small angle,
+    // so their tension is many times that weight; 1e-5 still means inextensible.
+    assert!(strain < 1e-5, "largest strain {strain:e}");
+    // Backward Euler's free fall over 3 steps is 6 g dt^2 = 0.0163 m (measured 0.0153): the
+    // pins can only hold the net back, and two corners cannot hold back half of it.
+    let free_fall = 6.0 * 9.8 * dt * dt;
+    assert!(drop > 0.5 * free_fall && drop < free_fall, "drop {drop:e}");
 }

@@ -47,10 +47,27 @@ pub(crate) fn potential(link: &Link, len: Real) -> Real {
 /// at 0, which makes `K` positive semidefinite (a compressed spring is otherwise indefinite).
 #[inline(always)]
 pub(crate) fn stiffness(link: &Link, u: &Vec3, len: Real, project: bool) -> Mat3 {
+    stiffness_at_tension(link, u, len, tension(link, len), project)
+}
+
+/// The tension `(k/l) (|d| - l)` \[N\] of the spring at length `len` (negative when compressed).
+#[inline(always)]
+pub(crate) fn tension(link: &Link, len: Real) -> Real {
+    link.k / link.l * (len - link.l)
+}
+
+/// The stiffness block with the transverse (geometric) term taken at the tension `tension`
+/// \[N\] instead of the one the length gives: `(k/l) u u^T + (T/|d|) (I - u u^T)`; with
+/// `project`, `T` is clamped at 0.
+#[inline(always)]
+pub(crate) fn stiffness_at_tension(
+    link: &Link,
+    u: &Vec3,
+    len: Real,
+    tension: Real,
+    project: bool,
+) -> Mat3 {
     let uu = outer(u);
-    let mut transverse = 1.0 - link.l / len;
-    if project && transverse < 0.0 {
-        transverse = 0.0;
-    }
-    (uu + (Mat3::identity() - uu) * transverse) * (link.k / link.l)
+    let transverse = if project { tension.max(0.0) } else { tension } / len;
+    uu * (link.k / link.l) + (Mat3::identity() - uu) * transverse
 }

@@ -16,15 +16,29 @@
 //! minimising `E`: Newton directions from the Newton operator (below), and a backtracking
 //! (Armijo) line search on `E`.
 //!
-//! **The direction.** `H = M - h df/dv - h^2 df/dx` is factorised by Cholesky: the exact
+//! **The direction.** `H = M - h df/dv - h^2 df/dx` is factorised by Cholesky: the full
 //! matrix if it is positive definite, otherwise the projected one (each compressed spring's
 //! block clamped to positive semidefinite; compressed springs make `H` indefinite, as in a
 //! buckling cloth). The factorised step is then refined by Steihaug's truncated conjugate
-//! gradients on the Newton operator, preconditioned by that factor: the exact `H`, plus the
+//! gradients on the Newton operator, preconditioned by that factor: the full `H`, plus the
 //! symmetric part of the dampers' position derivative (their directions turn with the
 //! positions; `E` holds them fixed). It stops at the inner tolerance or on the first
 //! direction of negative curvature. Without dampers and with a positive definite `H`, the
-//! factorised step is already Newton's.
+//! factorised step is already the Newton step.
+//!
+//! **Predicted tensions.** A spring's block of `H` is `(k/l) u u^T + (T/|d|) (I - u u^T)`,
+//! and the exact Hessian of `E` takes the tension `T = (k/l)(|d| - l)` from the iterate's
+//! length. A stiff spring's iterates overshoot that length by far more than the solution
+//! stretches it (a straight step along a turning spring lengthens it), and the transverse
+//! term then stiffens the spring against the very turn it must make. So `H` takes each
+//! spring's tension as a separate unknown instead: Newton on the step's equations together
+//! with `|d| - l = (l/k) T`, with the tensions eliminated, gives the same linear system with
+//! `T` the tension predicted by the previous correction, `(k/l)(|d| - l + u . (dy_a - dy_b))`
+//! (moved by the accepted fraction of the step). The tensions start at the ones the lengths
+//! give, and meet them again as the iteration converges, so it keeps its quadratic rate; the
+//! line search on `E` is unchanged. On a net of structural springs at k = 1e9 this took a step
+//! from 239 iterations to 6, and on cloth-100 at k = 1e7 one that ran past 3000 to 263
+//! (measured, `tests/newton.rs`).
 //!
 //! On cloth-100 (k = 1e3, c = 0.01, dt = 1/60 s, 30 steps) the projected step alone took 49.6
 //! iterations per step, and 3 steps ran past the 200-iteration cap; the truncated CG on the
@@ -48,15 +62,16 @@ use crate::scene::Scene;
 /// How the Newton matrix treats compressed springs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Hessian {
-    /// The exact spring stiffness first; if the matrix is then indefinite (Cholesky fails),
-    /// the projected one's factor preconditions truncated conjugate gradients on the exact
-    /// Newton operator for that iteration (counted in [`StepStats::projection_fallbacks`],
-    /// with the inner iterations in [`StepStats::linear_iterations`]).
+    /// The full spring stiffness first (its transverse term at the predicted tension, see
+    /// the module docs); if the matrix is then indefinite (Cholesky fails), the projected
+    /// one's factor preconditions truncated conjugate gradients on the full Newton operator
+    /// for that iteration (counted in [`StepStats::projection_fallbacks`], with the inner
+    /// iterations in [`StepStats::linear_iterations`]).
     #[default]
     ExactWithFallback,
-    /// Always project each spring block to positive semidefinite (clamp `1 - l/|d|` at 0),
-    /// and take the factorised step as it is: the matrix is always positive definite and the
-    /// iteration is quasi-Newton.
+    /// Always project each spring block to positive semidefinite (clamp the tension of the
+    /// transverse term at 0), and take the factorised step as it is: the matrix is always
+    /// positive definite and the iteration is quasi-Newton.
     Projected,
 }
 
@@ -190,8 +205,8 @@ pub(crate) struct NewtonSolver {
     has_dampers: bool,
     /// Whether the last correction came from the projected matrix.
     projected: bool,
-    /// The exact matrix `H` at the current iterate (`blocks` holds the projected one).
-    exact: BlockMatrix,
+    /// The full matrix `H` at the current iterate (`blocks` holds the projected one).
+    full: BlockMatrix,
     // Per free unknown: `-r`, the factorised solution for it, and Steihaug's r, z, p, q (its
     // iterate is built in `rhs`).
     gradient: Vec<Real>,
@@ -209,6 +224,10 @@ pub(crate) struct NewtonSolver {
     // Per spring (only with dampers): directions at the current iterate and the trial.
     u: Vec<Vec3>,
     u_trial: Vec<Vec3>,
+    // Per spring: the tension the Newton matrix takes for it, and the one the current
+    // correction predicts (see [`NewtonSolver::predict_tensions`]).
+    tension: Vec<Real>,
+    predicted: Vec<Real>,
     // Per free unknown.
     rhs: Vec<Real>,
     // User-force Jacobians.
@@ -240,7 +259,7 @@ impl NewtonSolver {
             }
         };
         let unknowns = 3 * blocks.block_count();
-        let exact = blocks.clone();
+        let full = blocks.clone();
         let pcg = std::array::from_fn(|_| vec![0.0; 3 * blocks.block_count()]);
         NewtonSolver {
             revision: scene.revision(),
@@ -251,7 +270,7 @@ impl NewtonSolver {
             cg,
             has_dampers,
             projected: false,
-            exact,
+            full,
             gradient: vec![0.0; unknowns],
             newton_step: vec![0.0; unknowns],
             pcg,
@@ -265,6 +284,8 @@ impl NewtonSolver {
             scale: vec![0.0; n],
             u: vec![Vec3::zeros(); springs],
             u_trial: vec![Vec3::zeros(); springs],
+            tension: vec![0.0; scene.spring_count()],
+            predicted: vec![0.0; scene.spring_count()],
             jacobian: Vec::new(),
             fd_y: per_user(n),
             fd_w: per_user(n),
@@ -312,6 +333,9 @@ impl NewtonSolver {
         let mut merit = self.evaluate(scene, x, v, h, t, step, false)?;
         stats.force_evaluations += 1;
         self.accept_trial();
+        for (t, link) in self.tension.iter_mut().zip(scene.links()) {
+            *t = spring::tension(link, (self.y[link.a] - self.y[link.b]).norm());
+        }
         let r0 = self.residual_norm(scene, v, h);
         let threshold = opts.tolerance * r0 + opts.absolute_tolerance;
         // At least one iteration unless the residual is zero: the round-off floor is a
@@ -322,6 +346,7 @@ impl NewtonSolver {
             stats.newton_iterations += 1;
             self.direction(scene, v, h, t, step, &mut stats)?;
             self.truncated_newton(scene, h, &mut stats);
+            self.predict_tensions(scene, h);
             // Directional derivative of E along the correction: r . dw.
             let slope = -dot(&self.gradient, &self.rhs);
             // A decrease below the merit's own rounding cannot be seen: then the merit cannot
@@ -330,11 +355,11 @@ impl NewtonSolver {
             let mut alpha = 1.0;
             if self.projected && opts.line_search && visible {
                 // Where the projected matrix gave the direction, start at the minimiser of the
-                // exact quadratic model along it (or at the cap where its curvature is
+                // full quadratic model along it (or at the cap where its curvature is
                 // negative): the projection overstates the curvature of compressed springs.
                 let dampers = self.has_dampers.then_some(self.w.as_slice());
                 let [.., q] = &mut self.pcg;
-                newton_operator(&self.exact, scene, &self.y, dampers, h, &self.rhs, q);
+                newton_operator(&self.full, scene, &self.y, dampers, h, &self.rhs, q);
                 let curvature = dot(&self.rhs, q);
                 alpha = if curvature > 0.0 {
                     (-slope / curvature).clamp(1.0, MAX_EXTRAPOLATION)
@@ -366,6 +391,9 @@ impl NewtonSolver {
             }
             let stalled = alpha * self.correction_norm() <= ROUNDOFF_ULPS * EPS * max_norm(&self.w);
             self.accept_trial();
+            for (t, p) in self.tension.iter_mut().zip(&self.predicted) {
+                *t += alpha * (p - *t);
+            }
             converged = self.converged(scene, v, h, threshold) || stalled;
         }
         stats.residual = self.residual_norm(scene, v, h);
@@ -378,6 +406,29 @@ impl NewtonSolver {
             });
         }
         Ok(stats)
+    }
+
+    /// The tension each spring will carry after the correction in `rhs`, to first order:
+    /// `(k/l) (|d| - l + u . h (s_a - s_b))` at the current positions. Newton on the step's
+    /// equations with the tensions as unknowns (`|d| - l = (l/k) T` for each spring) and
+    /// eliminated gives the same correction as Newton on `E`, except that each spring's
+    /// transverse stiffness is `T/|d|` at its tension `T`; the iteration moves the tensions
+    /// with the velocities, towards these predictions.
+    fn predict_tensions(&mut self, scene: &Scene, h: Real) {
+        let at = |i: usize| match self.blocks.free_index[i] {
+            NONE => Vec3::zeros(),
+            k => Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]),
+        };
+        for (p, link) in self.predicted.iter_mut().zip(scene.links()) {
+            let d = self.y[link.a] - self.y[link.b];
+            let len = d.norm();
+            let stretch = if len > 0.0 {
+                (at(link.a) - at(link.b)).dot(&d) * h / len
+            } else {
+                0.0
+            };
+            *p = spring::tension(link, len) + link.k / link.l * stretch;
+        }
     }
 
     /// `w_trial = w + alpha s` for the step `s` in `rhs`.
@@ -542,7 +593,7 @@ impl NewtonSolver {
         })
     }
 
-    /// Assembles the exact matrix `H` at the current iterate and factorises it, or, where it
+    /// Assembles the full matrix `H` at the current iterate and factorises it, or, where it
     /// is not positive definite (or [`Hessian::Projected`] asks), the projected one; leaves
     /// `gradient = -r` and the solution of the factorised system for it in `rhs`.
     fn direction(
@@ -562,7 +613,16 @@ impl NewtonSolver {
             self.gradient[3 * k..3 * k + 3].copy_from_slice(&[-r.x, -r.y, -r.z]);
         }
         let started = Instant::now();
-        assemble(&mut self.exact, scene, &self.y, &self.jacobian, h, false);
+        let tension = &self.tension;
+        assemble(
+            &mut self.full,
+            scene,
+            &self.y,
+            tension,
+            &self.jacobian,
+            h,
+            false,
+        );
         stats.jacobian_assemblies += 1;
         stats.assembly_time += started.elapsed();
         self.projected = false;
@@ -576,7 +636,16 @@ impl NewtonSolver {
         }
         self.projected = true;
         let started = Instant::now();
-        assemble(&mut self.blocks, scene, &self.y, &self.jacobian, h, true);
+        let tension = &self.tension;
+        assemble(
+            &mut self.blocks,
+            scene,
+            &self.y,
+            tension,
+            &self.jacobian,
+            h,
+            true,
+        );
         stats.jacobian_assemblies += 1;
         stats.assembly_time += started.elapsed();
         self.rhs.copy_from_slice(&self.gradient);
@@ -592,11 +661,11 @@ impl NewtonSolver {
         })
     }
 
-    /// Newton's correction (into `rhs`). Where the exact matrix was factorised and the scene
+    /// Newton's correction (into `rhs`). Where the full matrix was factorised and the scene
     /// has no dampers, it is the solution of the factorised system. Otherwise it is Steihaug's
-    /// truncated conjugate gradients on the Newton operator ([`newton_operator`]: the exact
+    /// truncated conjugate gradients on the Newton operator ([`newton_operator`]: the full
     /// `H`, plus the symmetric part of the dampers' position derivative), preconditioned by
-    /// the factor (of the exact matrix, or of the projected one where the exact one is
+    /// the factor (of the full matrix, or of the projected one where the full one is
     /// indefinite): from the factorised step towards the operator's, stopping at the inner
     /// tolerance or on a direction of negative curvature (the first direction, if it is the
     /// first).
@@ -620,7 +689,7 @@ impl NewtonSolver {
         let rz0 = rz;
         for j in 0..MAX_INNER {
             let dampers = self.has_dampers.then_some(self.w.as_slice());
-            newton_operator(&self.exact, scene, &self.y, dampers, h, p, q);
+            newton_operator(&self.full, scene, &self.y, dampers, h, p, q);
             let kappa = dot(p, q);
             if kappa <= 0.0 {
                 if j == 0 {
@@ -647,10 +716,10 @@ impl NewtonSolver {
         stats.solve_time += started.elapsed();
     }
 
-    /// Solves the factorised system for `rhs` in place, with the exact matrix or the projected
+    /// Solves the factorised system for `rhs` in place, with the full matrix or the projected
     /// one; false if that matrix is not positive definite.
     fn solve_linear(&mut self, projected: bool, stats: &mut StepStats) -> bool {
-        let matrix = if projected { &self.blocks } else { &self.exact };
+        let matrix = if projected { &self.blocks } else { &self.full };
         if let Some(cholesky) = &mut self.cholesky {
             let started = Instant::now();
             let factored = cholesky.factorize(matrix).is_ok();
@@ -786,12 +855,15 @@ fn max_norm(w: &[Vec3]) -> Real {
     w.iter().fold(0.0, |m, wi| m.max(wi.amax()))
 }
 
-/// Fills the blocks of `H = M - h df/dv - h^2 df/dx` at the positions `y`, with the user-force
-/// blocks `jacobian`; `project` clamps each compressed spring's block to positive semidefinite.
+/// Fills the blocks of `H = M - h df/dv - h^2 df/dx` at the positions `y`, each spring's
+/// transverse stiffness taken at its entry of `tension` \[N\], with the user-force blocks
+/// `jacobian`; `project` clamps the tensions at 0, which makes each block positive
+/// semidefinite.
 fn assemble(
     blocks: &mut BlockMatrix,
     scene: &Scene,
     y: &[Vec3],
+    tension: &[Real],
     jacobian: &[JacobianBlock],
     h: Real,
     project: bool,
@@ -802,12 +874,12 @@ fn assemble(
     }
     blocks.off.fill(Mat3::zeros());
     let h2 = h * h;
-    for (link, &sb) in scene.links().iter().zip(&blocks.spring_block) {
+    for ((link, &sb), &t) in scene.links().iter().zip(&blocks.spring_block).zip(tension) {
         let (a, b) = (link.a, link.b);
         let Some(e) = spring::eval(link, &y[a], &y[b]) else {
             continue;
         };
-        let mut block = spring::stiffness(link, &e.u, e.len, project) * h2;
+        let mut block = spring::stiffness_at_tension(link, &e.u, e.len, t, project) * h2;
         if link.c > 0.0 {
             // Damper: -df/dv = c u u^T. Its position derivative is left out (quasi-Newton).
             block += outer(&e.u) * (h * link.c);
@@ -847,7 +919,7 @@ fn axpy(y: &mut [Real], a: Real, x: &[Real]) {
     }
 }
 
-/// `q = A p` for the Newton operator `A`: the exact matrix `exact`, plus, with the iterate's
+/// `q = A p` for the Newton operator `A`: the full matrix `full`, plus, with the iterate's
 /// velocities `dampers` where the scene has dampers, the symmetric part of `G = -h^2 df/dy`
 /// of the damper forces `f_a = -c (w_rel . u) u`: their directions `u` turn with the positions
 /// (`E` holds them fixed, so `H` lacks this). Per damper, `G = (h^2 c/|d|) [u (P w_rel)^T +
@@ -857,7 +929,7 @@ fn axpy(y: &mut [Real], a: Real, x: &[Real]) {
 /// enter a symmetric solver, and measured no better through GMRES.
 #[allow(clippy::too_many_arguments)]
 fn newton_operator(
-    exact: &BlockMatrix,
+    full: &BlockMatrix,
     scene: &Scene,
     y: &[Vec3],
     dampers: Option<&[Vec3]>,
@@ -865,11 +937,11 @@ fn newton_operator(
     p: &[Real],
     q: &mut [Real],
 ) {
-    exact.mul(p, q);
+    full.mul(p, q);
     let Some(w) = dampers else {
         return;
     };
-    let at = |v: &[Real], i: usize| match exact.free_index[i] {
+    let at = |v: &[Real], i: usize| match full.free_index[i] {
         NONE => Vec3::zeros(),
         k => Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]),
     };
@@ -890,7 +962,7 @@ fn newton_operator(
             + (delta - u * u_delta) * along)
             * (h * h * link.c / len);
         for (i, sign) in [(a, 1.0), (b, -1.0)] {
-            let k = exact.free_index[i];
+            let k = full.free_index[i];
             if k != NONE {
                 for c in 0..3 {
                     q[3 * k + c] += sign * g[c];
@@ -938,19 +1010,19 @@ mod tests {
         let eps = 1e-5;
         let fd = (along(eps, &mut solver) - along(-eps, &mut solver)) / (2.0 * eps);
         along(0.0, &mut solver);
-        assemble(
-            &mut solver.exact,
-            &scene,
-            &solver.y,
-            &solver.jacobian,
-            h,
-            false,
-        );
+        // At the tensions the lengths give, the matrix is the exact Hessian of E.
+        let tension: Vec<Real> = scene
+            .links()
+            .iter()
+            .map(|l| spring::tension(l, (solver.y[l.a] - solver.y[l.b]).norm()))
+            .collect();
+        let y = &solver.y;
+        assemble(&mut solver.full, &scene, y, &tension, &[], h, false);
         let mut q = vec![0.0; d.len()];
         let (y, w) = (&solver.y, &solver.w);
-        newton_operator(&solver.exact, &scene, y, Some(w), h, &d, &mut q);
+        newton_operator(&solver.full, &scene, y, Some(w), h, &d, &mut q);
         let with = dot(&d, &q);
-        newton_operator(&solver.exact, &scene, y, None, h, &d, &mut q);
+        newton_operator(&solver.full, &scene, y, None, h, &d, &mut q);
         let without = dot(&d, &q);
         // Central differences of a smooth residual: error O(eps^2), measured 2e-11 relative.
         assert!((with - fd).abs() <= 1e-8 * fd.abs(), "{with} vs {fd}");
