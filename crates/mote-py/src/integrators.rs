@@ -264,7 +264,7 @@ macro_rules! implicit {
         #[pymethods]
         impl $py {
             #[new]
-            #[pyo3(signature = (tolerance = 1e-8, absolute_tolerance = 0.0, max_iterations = 200, line_search = true, linear_solver = "cholesky", cg_tolerance = 1e-6, cg_max_iterations = 500, hessian = "exact", accept_unconverged = false))]
+            #[pyo3(signature = (tolerance = 1e-8, absolute_tolerance = 0.0, max_iterations = 2000, line_search = true, linear_solver = "cholesky", cg_tolerance = 1e-6, cg_max_iterations = 500, hessian = "exact", accept_unconverged = false))]
             #[allow(clippy::too_many_arguments)]
             fn new(
                 py: Python<'_>,

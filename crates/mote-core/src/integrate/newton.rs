@@ -37,18 +37,19 @@
 //! (moved by the accepted fraction of the step). The tensions start at the ones the lengths
 //! give, and meet them again as the iteration converges, so it keeps its quadratic rate; the
 //! line search on `E` is unchanged. On a net of structural springs at k = 1e9 this took a step
-//! from 239 iterations to 6, and on cloth-100 at k = 1e7 one that ran past 3000 to 263
-//! (measured, `tests/newton.rs`).
+//! from 239 iterations to 6 (`tests/newton.rs`), and step 1 of cloth-100 at k = 1e7, which ran
+//! past 3000 iterations, converged in 230 (measured).
 //!
 //! On cloth-100 (k = 1e3, c = 0.01, dt = 1/60 s, 30 steps) the projected step alone took 49.6
 //! iterations per step, and 3 steps ran past the 200-iteration cap; the truncated CG on the
 //! exact `H` took 34 with one step past the cap (step 26: past 2000 too); with the dampers'
 //! derivative, every step converges (measured; `tests/newton.rs` checks smaller cases).
 //!
-//! **Known limit.** Very stiff cloth swinging about its pins: on cloth-100 at k >= 1e5 some of
-//! the first steps still run past the cap (measured: 2 of the first 19 at k = 1e5, 4 of 30 at
-//! 1e9), since a straight Newton step stretches the stiff springs a rotation would not, and
-//! the line search shortens it. Set [`NewtonOptions::accept_unconverged`] to go on.
+//! **Where it is slow.** Very stiff, large cloth. On cloth-100 at k >= 1e5 almost every
+//! iteration of the first steps falls back to the projected matrix (at k = 1e5 a compressive
+//! strain of 4e-8 already outweighs the masses, `m l / (k h^2)`), and those steps take
+//! hundreds of iterations: every step converges, within a cap chosen for it (see
+//! [`NewtonOptions::max_iterations`]). Iterations per step grow with k and with N.
 
 use std::time::Instant;
 
@@ -119,10 +120,13 @@ pub struct NewtonOptions {
     pub tolerance: Real,
     /// Absolute tolerance on the residual [m/s] (default 0).
     pub absolute_tolerance: Real,
-    /// Iteration cap per step (default 200: at dt = 1/60 s, Newton took 5.6 to 21 iterations
-    /// per step on average and at most 61 on cloth-20 over 2 s for k from 1e3 to 1e9, 10 to
-    /// 31 and at most 118 on cloth-32 over 0.5 s, and 27 and at most 99 on cloth-100 at
-    /// k = 1e3).
+    /// Iteration cap per step (default 2000). Measured at dt = 1/60 s with the other
+    /// defaults, Newton iterations per step on average (and the most in one step) for k from
+    /// 1e3 to 1e9: cloth-20 over 2 s, 4.9 to 13.5 (48); cloth-32 over 0.5 s, 9.5 to 21.7 (86);
+    /// cloth-50 over 0.5 s, 11.4 to 37.2 (198); cloth-100 over 0.5 s, 31.3 at k = 1e3, 63.4
+    /// (625) at 1e5, 89.5 (249) at 1e7 and 110.1 (370) at 1e9. The cap is 3 times the most:
+    /// the path through these nonconvex problems moves with rounding, and that step of 625
+    /// took 448 in a build that differed only in rounding.
     pub max_iterations: usize,
     /// Backtracking line search on the incremental potential (default on).
     pub line_search: bool,
@@ -141,7 +145,7 @@ impl Default for NewtonOptions {
         NewtonOptions {
             tolerance: 1e-8,
             absolute_tolerance: 0.0,
-            max_iterations: 200,
+            max_iterations: 2000,
             line_search: true,
             hessian: Hessian::ExactWithFallback,
             linear_solver: LinearSolver::Cholesky,
