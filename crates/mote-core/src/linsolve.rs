@@ -101,6 +101,16 @@ impl BlockMatrix {
         self.off.is_empty()
     }
 
+    /// The three entries of `v` (a vector of `3 * block_count()` entries) that belong to
+    /// `particle`, or zero if it is pinned.
+    #[inline]
+    pub fn entries_of(&self, v: &[Real], particle: usize) -> Vec3 {
+        match self.free_index[particle] {
+            NONE => Vec3::zeros(),
+            k => Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]),
+        }
+    }
+
     /// `out = A x` for vectors of `3 * block_count()` entries.
     pub fn mul(&self, x: &[Real], out: &mut [Real]) {
         let block = |v: &[Real], i: usize| Vec3::new(v[3 * i], v[3 * i + 1], v[3 * i + 2]);

@@ -419,15 +419,12 @@ impl NewtonSolver {
     /// transverse stiffness is `T/|d|` at its tension `T`; the iteration moves the tensions
     /// with the velocities, towards these predictions.
     fn predict_tensions(&mut self, scene: &Scene, h: Real) {
-        let at = |i: usize| match self.blocks.free_index[i] {
-            NONE => Vec3::zeros(),
-            k => Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]),
-        };
+        let step = |i: usize| self.blocks.entries_of(&self.rhs, i);
         for (p, link) in self.predicted.iter_mut().zip(scene.links()) {
             let d = self.y[link.a] - self.y[link.b];
             let len = d.norm();
             let stretch = if len > 0.0 {
-                (at(link.a) - at(link.b)).dot(&d) * h / len
+                (step(link.a) - step(link.b)).dot(&d) * h / len
             } else {
                 0.0
             };
@@ -616,19 +613,7 @@ impl NewtonSolver {
             let r = self.residual(scene, v, h, i);
             self.gradient[3 * k..3 * k + 3].copy_from_slice(&[-r.x, -r.y, -r.z]);
         }
-        let started = Instant::now();
-        let tension = &self.tension;
-        assemble(
-            &mut self.full,
-            scene,
-            &self.y,
-            tension,
-            &self.jacobian,
-            h,
-            false,
-        );
-        stats.jacobian_assemblies += 1;
-        stats.assembly_time += started.elapsed();
+        self.assemble(scene, h, false, stats);
         self.projected = false;
         if self.options.hessian != Hessian::Projected {
             self.rhs.copy_from_slice(&self.gradient);
@@ -639,19 +624,7 @@ impl NewtonSolver {
             stats.projection_fallbacks += 1;
         }
         self.projected = true;
-        let started = Instant::now();
-        let tension = &self.tension;
-        assemble(
-            &mut self.blocks,
-            scene,
-            &self.y,
-            tension,
-            &self.jacobian,
-            h,
-            true,
-        );
-        stats.jacobian_assemblies += 1;
-        stats.assembly_time += started.elapsed();
+        self.assemble(scene, h, true, stats);
         self.rhs.copy_from_slice(&self.gradient);
         if self.solve_linear(true, stats) {
             self.newton_step.copy_from_slice(&self.rhs);
@@ -663,6 +636,28 @@ impl NewtonSolver {
             iterations: stats.newton_iterations as usize,
             residual: self.residual_norm(scene, v, h),
         })
+    }
+
+    /// Assembles the full matrix (into `full`) or the projected one (into `blocks`) at the
+    /// current iterate, counted and timed in `stats`.
+    fn assemble(&mut self, scene: &Scene, h: Real, projected: bool, stats: &mut StepStats) {
+        let started = Instant::now();
+        let matrix = if projected {
+            &mut self.blocks
+        } else {
+            &mut self.full
+        };
+        assemble(
+            matrix,
+            scene,
+            &self.y,
+            &self.tension,
+            &self.jacobian,
+            h,
+            projected,
+        );
+        stats.jacobian_assemblies += 1;
+        stats.assembly_time += started.elapsed();
     }
 
     /// Newton's correction (into `rhs`). Where the full matrix was factorised and the scene
@@ -945,10 +940,6 @@ fn newton_operator(
     let Some(w) = dampers else {
         return;
     };
-    let at = |v: &[Real], i: usize| match full.free_index[i] {
-        NONE => Vec3::zeros(),
-        k => Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]),
-    };
     for link in scene.links().iter().filter(|l| l.c > 0.0) {
         let (a, b) = (link.a, link.b);
         let d = y[a] - y[b];
@@ -960,7 +951,7 @@ fn newton_operator(
         let w_rel = w[a] - w[b];
         let along = w_rel.dot(&u);
         let transverse = w_rel - u * along;
-        let delta = at(p, a) - at(p, b);
+        let delta = full.entries_of(p, a) - full.entries_of(p, b);
         let u_delta = u.dot(&delta);
         let g = ((u * transverse.dot(&delta) + transverse * u_delta) * 0.5
             + (delta - u * u_delta) * along)
