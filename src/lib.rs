@@ -28,7 +28,7 @@
 //! incremental potential with faer's sparse Cholesky or conjugate gradients, see
 //! [`NewtonOptions`]). Colliders ([`Collider`], [`Shape`], [`Material`]; see [`collision`])
 //! answer particles that hit them at the time of impact, with restitution and friction.
-//! [`Scene::stable_dt`] estimates the largest stable step of an explicit method, and
+//! [`stability::stable_dt`] (and [`Simulation::stable_dt`]) estimates the largest stable step of an explicit method, and
 //! [`report`] holds the built-in accuracy problems. Errors are typed: [`SceneError`] and
 //! [`ShapeError`] when a scene is built, [`StepError`] when a step fails (the state is then
 //! left as it was).

@@ -40,7 +40,7 @@ fn free_network() -> Scene {
 fn every_integrator_conserves_linear_momentum() {
     for name in ALL {
         let scene = free_network();
-        let p0 = scene.momentum(&scene.initial_state());
+        let p0 = mote::diagnostics::momentum(&scene, &scene.initial_state());
         let mut sim = Simulation::with_boxed(scene, integrator(name));
         sim.run(0.01, 500).unwrap();
         let drift = (sim.momentum() - p0).norm();

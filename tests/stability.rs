@@ -48,10 +48,10 @@ fn explicit_methods() -> Vec<Maker> {
 fn oscillator_blows_up_at_the_estimated_step() {
     let osc = Oscillator::UNIT;
     let scene = osc.scene();
-    let w = scene.frequency_estimate(&scene.initial_state());
+    let w = mote::stability::frequency_estimate(&scene, &scene.initial_state());
     assert!((w.omega_max - osc.omega()).abs() < 1e-12 * osc.omega());
     for (name, make) in explicit_methods() {
-        let dt = scene.stable_dt(make().as_ref());
+        let dt = mote::stability::stable_dt(&scene, make().as_ref());
         assert!(
             bounded(&scene, make(), 0.98 * dt, 5000, 100.0),
             "{name} unstable below {dt}"
@@ -61,8 +61,11 @@ fn oscillator_blows_up_at_the_estimated_step() {
             "{name} stable above {dt}"
         );
     }
-    assert_eq!(scene.stable_dt(&ForwardEuler::new()), 0.0);
-    assert!(scene.stable_dt(&BackwardEuler::default()).is_infinite());
+    assert_eq!(
+        mote::stability::stable_dt(&scene, &ForwardEuler::new()),
+        0.0
+    );
+    assert!(mote::stability::stable_dt(&scene, &BackwardEuler::default()).is_infinite());
 }
 
 /// On cloth-32 (k = 1e3) the estimate is within 10% of the measured limit: stable at 0.9 of
@@ -71,7 +74,7 @@ fn oscillator_blows_up_at_the_estimated_step() {
 fn cloth_32_blows_up_near_the_estimated_step() {
     let scene = problems::cloth(32, 1e3).unwrap();
     for (name, make) in explicit_methods() {
-        let dt = scene.stable_dt(make().as_ref());
+        let dt = mote::stability::stable_dt(&scene, make().as_ref());
         println!("{name}: estimated stable dt {dt:.3e} s");
         assert!(
             bounded(&scene, make(), 0.9 * dt, 2000, 10.0),

@@ -242,7 +242,7 @@ pub enum StepError {
     UnstableStep {
         /// The step given \[s\].
         dt: Real,
-        /// The estimated largest stable step \[s\] ([`crate::Scene::stable_dt`]).
+        /// The estimated largest stable step \[s\] ([`crate::stability::stable_dt`]).
         stable_dt: Real,
         /// The integrator's name.
         integrator: &'static str,

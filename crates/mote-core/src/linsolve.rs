@@ -14,9 +14,7 @@ use faer::sparse::linalg::cholesky::{SymbolicCholesky, factorize_symbolic_choles
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, MatRef, Par, Side};
 
-use crate::forces::Coupling;
 use crate::math::{Mat3, Real, Vec3};
-use crate::scene::Scene;
 
 /// Marks a particle that is not an unknown (pinned) or a spring without a block.
 pub(crate) const NONE: usize = usize::MAX;
@@ -42,11 +40,18 @@ pub(crate) struct BlockMatrix {
 }
 
 impl BlockMatrix {
-    /// The block pattern of `scene`'s Newton matrix.
-    pub fn new(scene: &Scene) -> Self {
-        let mut free_index = vec![NONE; scene.particle_count()];
+    /// The block pattern of a Newton matrix over the particles with inverse masses
+    /// `inverse_masses` (those with 0 are not unknowns), with one block per spring of
+    /// `springs` (endpoint pairs) and one per pair within each group of `dense` (the particles
+    /// a user force couples).
+    pub fn new<'a>(
+        inverse_masses: &[Real],
+        springs: impl IntoIterator<Item = (usize, usize)>,
+        dense: impl IntoIterator<Item = &'a [usize]>,
+    ) -> Self {
+        let mut free_index = vec![NONE; inverse_masses.len()];
         let mut free_particles = Vec::new();
-        for (i, &w) in scene.inverse_masses().iter().enumerate() {
+        for (i, &w) in inverse_masses.iter().enumerate() {
             if w > 0.0 {
                 free_index[i] = free_particles.len();
                 free_particles.push(i);
@@ -65,17 +70,14 @@ impl BlockMatrix {
                 off_rc.len() - 1
             })
         };
-        let spring_block = scene
-            .links()
-            .iter()
-            .map(|l| block(l.a, l.b, &mut off_rc))
+        let spring_block = springs
+            .into_iter()
+            .map(|(a, b)| block(a, b, &mut off_rc))
             .collect();
-        for force in scene.forces() {
-            if let Coupling::Dense(particles) = force.coupling() {
-                for &p in &particles {
-                    for &q in &particles {
-                        block(p, q, &mut off_rc);
-                    }
+        for particles in dense {
+            for &p in particles {
+                for &q in particles {
+                    block(p, q, &mut off_rc);
                 }
             }
         }
@@ -215,7 +217,7 @@ impl Cholesky {
 
     /// Copies `m`'s blocks into the pattern and factorises. `Err` if `m` is not numerically
     /// positive definite.
-    pub fn factorize(&mut self, m: &BlockMatrix) -> Result<(), ()> {
+    pub fn factorize(&mut self, m: &BlockMatrix) -> Result<(), LinearSolveFailure> {
         for (j, d) in m.diag.iter().enumerate() {
             for q in 0..3 {
                 let start = self.col_ptr[3 * j + q];
@@ -251,7 +253,7 @@ impl Cholesky {
                 Default::default(),
             )
             .map(|_| ())
-            .map_err(|_| ())
+            .map_err(|_| LinearSolveFailure::NotPositiveDefinite)
     }
 
     /// Solves `A x = b` in place with the last factorisation.

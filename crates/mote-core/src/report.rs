@@ -345,7 +345,7 @@ pub fn measure(
         let e0 = sim.energy().total();
         let started = Instant::now();
         let mut errors = Vec::with_capacity(SAMPLES);
-        let mut outcome = Ok(crate::StepStats::default());
+        let mut outcome = Ok(crate::stats::StepStats::default());
         for expected in &truth[1..=SAMPLES] {
             match sim.run(dt, per_sample as u64) {
                 Ok(stats) => {

@@ -4,10 +4,10 @@
 //! scene as it was) and is read-only while it is stepped.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::collision::{Collider, CollisionPass};
+use crate::collision::Collider;
 use crate::error::{Quantity, SceneError};
+use crate::forces::spring::Link;
 use crate::forces::{Coupling, Force};
 use crate::math::{Real, Vec3};
 use crate::state::State;
@@ -125,23 +125,17 @@ impl Spring {
     }
 }
 
-/// A spring as stored in a scene: endpoints and resolved parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Link {
-    pub a: usize,
-    pub b: usize,
-    /// `k` [N per unit strain].
-    pub k: Real,
-    /// `l` \[m\].
-    pub l: Real,
-    /// `c` [N s/m].
-    pub c: Real,
-}
-
-static NEXT_REVISION: AtomicU64 = AtomicU64::new(1);
-
-fn next_revision() -> u64 {
-    NEXT_REVISION.fetch_add(1, Ordering::Relaxed)
+/// What the derived data of an integrator or a collision pass depends on: the sizes of a
+/// scene's parts. Scenes only grow (particles, springs, forces, colliders are added, particles
+/// pinned), so a change of any part changes its count; integrators compare it before a step
+/// and prepare again when it differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(crate) struct Layout {
+    particles: usize,
+    free: usize,
+    springs: usize,
+    forces: usize,
+    colliders: usize,
 }
 
 /// The static description of a particle system.
@@ -171,9 +165,9 @@ pub struct Scene {
     own_radius: Vec<Option<Real>>,
     /// Collision radius of particles without their own.
     default_radius: Real,
-    collision: CollisionPass,
-    /// Changes whenever the scene changes; integrators rebuild their workspace when it does.
-    revision: u64,
+    colliders: Vec<Collider>,
+    /// Number of particles that are not pinned.
+    free: usize,
 }
 
 impl Default for Scene {
@@ -196,13 +190,9 @@ impl Scene {
             forces: Vec::new(),
             own_radius: Vec::new(),
             default_radius: 0.0,
-            collision: CollisionPass::default(),
-            revision: next_revision(),
+            colliders: Vec::new(),
+            free: 0,
         }
-    }
-
-    fn touch(&mut self) {
-        self.revision = next_revision();
     }
 
     /// Sets the gravitational acceleration `g` [m/s^2]; every particle feels `m g`.
@@ -214,7 +204,6 @@ impl Scene {
             });
         }
         self.gravity = gravity;
-        self.touch();
         Ok(())
     }
 
@@ -227,7 +216,6 @@ impl Scene {
             });
         }
         self.drag = drag;
-        self.touch();
         Ok(())
     }
 
@@ -273,16 +261,18 @@ impl Scene {
             self.inv_mass
                 .push(if p.pinned { 0.0 } else { 1.0 / p.mass });
             self.own_radius.push(p.radius);
+            self.free += usize::from(!p.pinned);
         }
-        self.touch();
         Ok(start..self.x0.len())
     }
 
     /// Pins particle `particle` (inverse mass 0): it keeps its velocity whatever the forces.
     pub fn pin(&mut self, particle: usize) -> Result<(), SceneError> {
         self.check_particle(particle)?;
+        if self.inv_mass[particle] > 0.0 {
+            self.free -= 1;
+        }
         self.inv_mass[particle] = 0.0;
-        self.touch();
         Ok(())
     }
 
@@ -347,7 +337,6 @@ impl Scene {
             });
         }
         self.links.extend(links);
-        self.touch();
         Ok(start..self.links.len())
     }
 
@@ -364,7 +353,6 @@ impl Scene {
             }
         }
         self.forces.push(Arc::new(force));
-        self.touch();
         Ok(index)
     }
 
@@ -378,7 +366,6 @@ impl Scene {
             });
         }
         self.default_radius = radius;
-        self.touch();
         Ok(())
     }
 
@@ -404,33 +391,28 @@ impl Scene {
         &mut self,
         colliders: impl IntoIterator<Item = Collider>,
     ) -> Result<std::ops::Range<usize>, SceneError> {
-        let start = self.collision.colliders().len();
+        let start = self.colliders.len();
         let colliders: Vec<Collider> = colliders.into_iter().collect();
         for (offset, c) in colliders.iter().enumerate() {
             c.validate(start + offset)?;
         }
-        self.collision.extend(colliders);
-        self.touch();
-        Ok(start..self.collision.colliders().len())
+        self.colliders.extend(colliders);
+        Ok(start..self.colliders.len())
     }
 
     /// The colliders.
     pub fn colliders(&self) -> &[Collider] {
-        self.collision.colliders()
+        &self.colliders
     }
 
     /// Number of colliders.
     pub fn collider_count(&self) -> usize {
-        self.collision.colliders().len()
+        self.colliders.len()
     }
 
     /// The collision radius of particle `i` \[m\] (0: a point).
     pub fn radius(&self, i: usize) -> Real {
         self.own_radius[i].unwrap_or(self.default_radius)
-    }
-
-    pub(crate) fn collision(&self) -> &CollisionPass {
-        &self.collision
     }
 
     fn check_particle(&self, particle: usize) -> Result<(), SceneError> {
@@ -508,8 +490,15 @@ impl Scene {
         &self.forces
     }
 
-    pub(crate) fn revision(&self) -> u64 {
-        self.revision
+    /// The sizes of the scene's parts (see [`Layout`]).
+    pub(crate) fn layout(&self) -> Layout {
+        Layout {
+            particles: self.x0.len(),
+            free: self.free,
+            springs: self.links.len(),
+            forces: self.forces.len(),
+            colliders: self.colliders.len(),
+        }
     }
 
     /// Whether any spring has a damper.
@@ -518,9 +507,9 @@ impl Scene {
     }
 
     /// Checks that `state` fits this scene.
-    pub(crate) fn check_state(&self, state: &State) -> Result<(), crate::StepError> {
+    pub(crate) fn check_state(&self, state: &State) -> Result<(), crate::error::StepError> {
         if state.particle_count() != self.particle_count() {
-            return Err(crate::StepError::StateMismatch {
+            return Err(crate::error::StepError::StateMismatch {
                 scene_particles: self.particle_count(),
                 state_particles: state.particle_count(),
             });

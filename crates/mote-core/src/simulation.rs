@@ -1,11 +1,13 @@
 //! A scene, its current state and an integrator, stepped together.
 
-use crate::diagnostics::{Energy, StepStats};
+use crate::diagnostics::{self, Energy};
 use crate::error::StepError;
 use crate::integrate::Integrator;
 use crate::math::{Real, Vec3};
 use crate::scene::Scene;
+use crate::stability;
 use crate::state::State;
+use crate::stats::StepStats;
 
 /// What a simulation does with a step above the explicit integrator's stable step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -95,8 +97,8 @@ impl Simulation {
             .integrator
             .step(&self.scene, &self.state, &mut self.next, dt)?;
         if let Some(factor) = self.energy_guard {
-            let before = self.scene.energy(&self.state).scale();
-            let after = self.scene.energy(&self.next).scale();
+            let before = diagnostics::energy(&self.scene, &self.state).scale();
+            let after = diagnostics::energy(&self.scene, &self.next).scale();
             if before > 0.0 && after > factor * before {
                 return Err(StepError::EnergyGrowth {
                     step: self.next.step(),
@@ -110,10 +112,10 @@ impl Simulation {
     }
 
     /// The largest stable step of the integrator for the scene (estimated once, see
-    /// [`Scene::stable_dt`]); infinite for implicit integrators.
+    /// [`stability::stable_dt`]); infinite for implicit integrators.
     pub fn stable_dt(&mut self) -> Real {
         if self.stable_dt.is_none() {
-            self.stable_dt = Some(self.scene.stable_dt(self.integrator.as_ref()));
+            self.stable_dt = Some(stability::stable_dt(&self.scene, self.integrator.as_ref()));
         }
         self.stable_dt.unwrap_or(Real::INFINITY)
     }
@@ -173,11 +175,11 @@ impl Simulation {
 
     /// Energy of the current state.
     pub fn energy(&self) -> Energy {
-        self.scene.energy(&self.state)
+        diagnostics::energy(&self.scene, &self.state)
     }
 
     /// Linear momentum of the current state [kg m/s].
     pub fn momentum(&self) -> Vec3 {
-        self.scene.momentum(&self.state)
+        diagnostics::momentum(&self.scene, &self.state)
     }
 }

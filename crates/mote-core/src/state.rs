@@ -104,19 +104,19 @@ impl State {
     }
 
     /// The first particle whose position or velocity is not finite.
-    pub fn first_non_finite(&self) -> Option<(usize, crate::Quantity)> {
+    pub fn first_non_finite(&self) -> Option<(usize, crate::error::Quantity)> {
         first_non_finite(&self.x, &self.v)
     }
 }
 
 /// The first index at which `x` or `v` has a non-finite component.
-pub(crate) fn first_non_finite(x: &[Vec3], v: &[Vec3]) -> Option<(usize, crate::Quantity)> {
+pub(crate) fn first_non_finite(x: &[Vec3], v: &[Vec3]) -> Option<(usize, crate::error::Quantity)> {
     for (i, (xi, vi)) in x.iter().zip(v).enumerate() {
         if !xi.iter().all(|c| c.is_finite()) {
-            return Some((i, crate::Quantity::Position));
+            return Some((i, crate::error::Quantity::Position));
         }
         if !vi.iter().all(|c| c.is_finite()) {
-            return Some((i, crate::Quantity::Velocity));
+            return Some((i, crate::error::Quantity::Velocity));
         }
     }
     None

@@ -436,7 +436,7 @@ impl PyScene {
     fn stable_dt(&self, py: Python<'_>, integrator: &Bound<'_, PyAny>) -> PyResult<Real> {
         let (spec, _) = crate::integrators::resolve(integrator)?;
         let scene = &self.inner;
-        Ok(py.detach(|| scene.stable_dt(spec.build().as_ref())))
+        Ok(py.detach(|| mote_core::stability::stable_dt(scene, spec.build().as_ref())))
     }
 
     /// Number of particles.

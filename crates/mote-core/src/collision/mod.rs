@@ -43,13 +43,13 @@
 //! With more than a few static colliders, candidates come from parry's bounding-volume
 //! hierarchy over their boxes, so the cost grows like `log M` per particle, not `M`.
 
-mod pass;
-mod shape;
+pub(crate) mod shape;
 
-pub(crate) use pass::{CollisionPass, resolve};
 pub use shape::{Shape, ShapeError};
 
-use parry3d_f64::math::{Pose, Rot3, Vector};
+use parry3d_f64::math::{Pose, Rot3};
+
+use shape::{glam, rotation};
 
 use crate::error::SceneError;
 use crate::math::{Real, Vec3};
@@ -62,24 +62,6 @@ pub const MAX_HITS: usize = 8;
 /// the particle's motion starts outside: far below any length a scene resolves, far above the
 /// rounding of positions up to 1e6 m.
 pub const SKIN: Real = 1e-9;
-
-/// nalgebra to parry (glam) vector: the one place the two meet.
-#[inline]
-pub(crate) fn glam(v: &Vec3) -> Vector {
-    Vector::new(v.x, v.y, v.z)
-}
-
-/// parry (glam) to nalgebra vector.
-#[inline]
-pub(crate) fn nalgebra(v: Vector) -> Vec3 {
-    Vec3::new(v.x, v.y, v.z)
-}
-
-/// The rotation by `axis_angle` (axis times angle \[rad\]).
-#[inline]
-pub(crate) fn rotation(axis_angle: &Vec3) -> Rot3 {
-    Rot3::from_scaled_axis(glam(axis_angle))
-}
 
 /// How a collider's surface responds to a particle that hits it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -164,12 +146,12 @@ impl Material {
 /// ```
 #[derive(Debug, Clone)]
 pub struct Collider {
-    shape: Shape,
+    pub(crate) shape: Shape,
     position: Vec3,
     orientation: Rot3,
     velocity: Vec3,
     angular_velocity: Vec3,
-    material: Material,
+    pub(crate) material: Material,
 }
 
 impl Collider {
@@ -252,7 +234,7 @@ impl Collider {
         let inside = match self.shape.interior {
             shape::Interior::Solid => shape.project_local_point(p, true).is_inside,
             shape::Interior::TwoSided => false,
-            shape::Interior::BelowHeightField => pass::below_height_field(shape, p),
+            shape::Interior::BelowHeightField => shape::below_height_field(shape, p),
         };
         if inside { -distance } else { distance }
     }

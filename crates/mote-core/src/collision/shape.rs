@@ -3,11 +3,11 @@
 use std::fmt;
 use std::path::Path;
 
-use parry3d_f64::math::{Pose, Vector};
+use parry3d_f64::math::{Pose, Rot3, Vector};
+use parry3d_f64::query::Ray;
 use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 use parry3d_f64::utils::Array2;
 
-use super::{glam, rotation};
 use crate::math::{Real, Vec3};
 
 /// A shape was refused when built. Each variant names the shape and the culprit.
@@ -500,6 +500,38 @@ fn parse_obj(text: &str) -> Result<(Vec<Vec3>, Vec<[usize; 3]>), String> {
         }
     }
     Ok((vertices, triangles))
+}
+
+/// Whether local point `p` is below the surface of a height field.
+pub(crate) fn below_height_field(shape: &dyn parry3d_f64::shape::Shape, p: Vector) -> bool {
+    let top = shape.compute_local_aabb().maxs.y;
+    if p.y > top {
+        return false;
+    }
+    let from = Vector::new(p.x, top + 1.0, p.z);
+    let down = Ray::new(from, Vector::new(0.0, -1.0, 0.0));
+    match shape.cast_local_ray(&down, Real::MAX, false) {
+        Some(toi) => p.y < from.y - toi,
+        None => false,
+    }
+}
+
+/// nalgebra to parry (glam) vector: the one place the two meet.
+#[inline]
+pub(crate) fn glam(v: &Vec3) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+/// parry (glam) to nalgebra vector.
+#[inline]
+pub(crate) fn nalgebra(v: Vector) -> Vec3 {
+    Vec3::new(v.x, v.y, v.z)
+}
+
+/// The rotation by `axis_angle` (axis times angle \[rad\]).
+#[inline]
+pub(crate) fn rotation(axis_angle: &Vec3) -> Rot3 {
+    Rot3::from_scaled_axis(glam(axis_angle))
 }
 
 #[cfg(test)]

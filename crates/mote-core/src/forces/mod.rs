@@ -1,15 +1,15 @@
-//! Forces: gravity, linear drag, springs with dampers, and general user forces.
-//!
-//! Each kind is evaluated only when the scene has it: a scene without springs runs no spring
-//! loop, a scene without drag no drag term.
+//! Force kernels: the spring and damper along it (force, potential, stiffness blocks), and
+//! the [`Force`] trait for general user forces with their Jacobians (analytic, or by finite
+//! differences). Nothing here knows a scene: the sums over a scene's forces are the
+//! integrators' (`integrate::forces`).
 
+pub(crate) mod jacobian;
 pub(crate) mod spring;
 
 use std::fmt;
 
 use crate::error::ForceError;
 use crate::math::{Mat3, Real, Vec3};
-use crate::scene::Scene;
 
 /// Which particles a [`Force`] couples; this fixes the sparsity of its Jacobian.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -96,73 +96,4 @@ impl Jacobian<'_> {
     pub fn add(&mut self, i: usize, j: usize, dfdx: Mat3, dfdv: Mat3) {
         self.blocks.push(JacobianBlock { i, j, dfdx, dfdv });
     }
-}
-
-/// A user force failed: its index and its error.
-pub(crate) type UserForceFailure = (usize, ForceError);
-
-/// Sets `f` to the external and drag forces: `m g - c_air v` (no springs, no user forces).
-#[inline]
-pub(crate) fn set_external(scene: &Scene, v: &[Vec3], f: &mut [Vec3]) {
-    let g = scene.gravity();
-    let drag = scene.drag();
-    let m = scene.masses();
-    if drag > 0.0 {
-        for ((fi, &mi), vi) in f.iter_mut().zip(m).zip(v) {
-            *fi = g * mi - vi * drag;
-        }
-    } else {
-        for (fi, &mi) in f.iter_mut().zip(m) {
-            *fi = g * mi;
-        }
-    }
-}
-
-/// Adds the spring and damper forces at `(x, v)` into `f`.
-#[inline]
-pub(crate) fn add_springs(scene: &Scene, x: &[Vec3], v: &[Vec3], f: &mut [Vec3]) {
-    for link in scene.links() {
-        let (a, b) = (link.a, link.b);
-        if let Some(s) = spring::eval(link, &x[a], &x[b]) {
-            let mut fa = s.f_elastic;
-            if link.c > 0.0 {
-                fa += spring::damper_force(link, &s.u, &(v[a] - v[b]));
-            }
-            f[a] += fa;
-            f[b] -= fa;
-        }
-    }
-}
-
-/// Adds every user force at `(t, x, v)` into `f`.
-#[inline]
-pub(crate) fn add_user(
-    scene: &Scene,
-    t: Real,
-    x: &[Vec3],
-    v: &[Vec3],
-    f: &mut [Vec3],
-) -> Result<(), UserForceFailure> {
-    for (index, force) in scene.forces().iter().enumerate() {
-        force.add_forces(t, x, v, f).map_err(|e| (index, e))?;
-    }
-    Ok(())
-}
-
-/// Sets `f` to the total force \[N\] at `(t, x, v)`.
-pub(crate) fn total(
-    scene: &Scene,
-    t: Real,
-    x: &[Vec3],
-    v: &[Vec3],
-    f: &mut [Vec3],
-) -> Result<(), UserForceFailure> {
-    set_external(scene, v, f);
-    if scene.spring_count() > 0 {
-        add_springs(scene, x, v, f);
-    }
-    if scene.force_count() > 0 {
-        add_user(scene, t, x, v, f)?;
-    }
-    Ok(())
 }

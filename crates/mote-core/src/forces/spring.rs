@@ -1,7 +1,19 @@
 //! The spring and damper along it: force, potential and stiffness blocks.
 
 use crate::math::{Mat3, Real, Vec3, outer};
-use crate::scene::Link;
+
+/// A spring as stored in a scene: endpoints and resolved parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Link {
+    pub a: usize,
+    pub b: usize,
+    /// `k` [N per unit strain].
+    pub k: Real,
+    /// `l` \[m\].
+    pub l: Real,
+    /// `c` [N s/m].
+    pub c: Real,
+}
 
 /// A spring evaluated at one configuration.
 pub(crate) struct SpringEval {
@@ -70,4 +82,24 @@ pub(crate) fn stiffness_at_tension(
     let uu = outer(u);
     let transverse = if project { tension.max(0.0) } else { tension } / len;
     uu * (link.k / link.l) + (Mat3::identity() - uu) * transverse
+}
+
+/// `G delta` for the symmetric part `G` of `-h^2 d f_a/d x_a` of the damper force
+/// `f_a = -c (v_rel . u) u`, whose direction `u` turns with the positions:
+/// `G = (h^2 c/|d|) [sym(u (P v_rel)^T) + (v_rel . u) P]`, `P = I - u u^T`, applied to the
+/// relative displacement `delta` [m/s here: the Newton operator acts on velocities].
+#[inline(always)]
+pub(crate) fn damper_position_product(
+    link: &Link,
+    u: &Vec3,
+    len: Real,
+    v_rel: &Vec3,
+    delta: &Vec3,
+    h: Real,
+) -> Vec3 {
+    let along = v_rel.dot(u);
+    let transverse = v_rel - u * along;
+    let u_delta = u.dot(delta);
+    ((u * transverse.dot(delta) + transverse * u_delta) * 0.5 + (delta - u * u_delta) * along)
+        * (h * h * link.c / len)
 }

@@ -1,13 +1,13 @@
 //! Explicit methods: each step evaluates forces a fixed number of times and does no solve.
 
-use crate::diagnostics::StepStats;
 use crate::error::StepError;
-use crate::forces;
 use crate::math::{Real, Vec3};
 use crate::scene::Scene;
 use crate::state::State;
+use crate::stats::StepStats;
 
-use super::{Integrator, check_step, finish_step, force_failure, next_stamp};
+use super::forces::{self, force_failure};
+use super::{Integrator, Prepared, check_step, finish_step, next_stamp};
 
 /// Acceleration `f/m` from force and inverse mass; exactly zero for a pinned particle, even
 /// when the force on it has overflowed (so only free particles can report divergence).
@@ -20,19 +20,19 @@ fn accel(f: &Vec3, inverse_mass: Real) -> Vec3 {
     }
 }
 
-/// Buffers shared by the explicit methods, sized for one scene.
+/// Buffers shared by the explicit methods, sized for one scene, and its collision pass.
 #[derive(Debug, Clone, Default)]
 struct Buffers {
-    revision: u64,
+    prepared: Prepared,
     f: Vec<Vec3>,
 }
 
 impl Buffers {
+    /// Builds for `scene` unless already built for its layout; true when it did.
     fn prepare(&mut self, scene: &Scene) -> bool {
-        if self.revision == scene.revision() {
+        if !self.prepared.prepare(scene) {
             return false;
         }
-        self.revision = scene.revision();
         self.f = vec![Vec3::zeros(); scene.particle_count()];
         true
     }
@@ -88,7 +88,7 @@ impl Integrator for ForwardEuler {
             vo[i] = v[i] + accel(&f[i], scene.inverse_masses()[i]) * dt;
         }
         let mut stats = StepStats::explicit(1);
-        finish_step(scene, state, out, dt, &mut stats)?;
+        finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)?;
         Ok(stats)
     }
 }
@@ -142,7 +142,7 @@ impl Integrator for SymplecticEuler {
             xo[i] = x[i] + vo[i] * dt;
         }
         let mut stats = StepStats::explicit(1);
-        finish_step(scene, state, out, dt, &mut stats)?;
+        finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)?;
         Ok(stats)
     }
 }
@@ -229,7 +229,7 @@ impl Integrator for VelocityVerlet {
         let mut stats = StepStats::explicit(evaluations);
         // The force at the end of the step is kept for the next one, unless a collision
         // moved the particles it was evaluated at.
-        if !finish_step(scene, state, out, dt, &mut stats)? {
+        if !finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)? {
             out.stamp = next_stamp();
             self.cached = out.stamp;
         }
@@ -318,7 +318,7 @@ impl Integrator for Rk4 {
             vo[i] = v[i] + vo[i] * sixth;
         }
         let mut stats = StepStats::explicit(4);
-        finish_step(scene, state, out, dt, &mut stats)?;
+        finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)?;
         Ok(stats)
     }
 }

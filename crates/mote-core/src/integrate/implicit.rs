@@ -1,27 +1,117 @@
-//! Implicit methods: backward Euler and implicit midpoint, both solved by Newton's method on
-//! the incremental potential (see [`NewtonOptions`]).
+//! Implicit methods: backward Euler and implicit midpoint, one driver for both. Each step
+//! solves `M (w - v) = h f(x + h w, w)` for a velocity `w` by Newton's method on the
+//! incremental potential (see [`NewtonOptions`]), with `h = theta dt`, then moves
+//! `x' = x + dt w` and sets `v'` from `w` by the method's update.
 
-use crate::diagnostics::StepStats;
 use crate::error::StepError;
 use crate::math::Real;
 use crate::scene::Scene;
 use crate::state::State;
+use crate::stats::StepStats;
 
-use super::newton::{NewtonOptions, NewtonSolver};
-use super::{Integrator, check_step, finish_step};
+use super::newton::{NewtonOptions, NewtonSolver, StepProblem};
+use super::{Integrator, Prepared, check_step, finish_step};
 
-/// The Newton workspace, built for one scene when first needed.
+/// The two one-stage implicit methods, by their weight and velocity update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Method {
+    /// `theta = 1`, `v' = w`.
+    BackwardEuler,
+    /// `theta = 1/2`, `v' = 2w - v`.
+    ImplicitMidpoint,
+}
+
+/// The Newton workspace and collision pass, built for one scene when first needed.
 #[derive(Debug, Default)]
-struct Workspace(Option<NewtonSolver>);
+struct Driver {
+    prepared: Prepared,
+    newton: Option<NewtonSolver>,
+}
 
-impl Workspace {
+impl Driver {
     fn prepare(&mut self, scene: &Scene, options: NewtonOptions) -> &mut NewtonSolver {
-        match &mut self.0 {
+        self.prepared.prepare(scene);
+        match &mut self.newton {
             Some(s) if s.fits(scene) && s.options_match(&options) => s.set_options(options),
             slot => *slot = Some(NewtonSolver::new(scene, options)),
         }
-        self.0.as_mut().expect("just built")
+        self.newton.as_mut().expect("just built")
     }
+
+    fn step(
+        &mut self,
+        method: Method,
+        options: NewtonOptions,
+        (scene, state, out, dt): (&Scene, &State, &mut State, Real),
+    ) -> Result<StepStats, StepError> {
+        check_step(scene, state, dt)?;
+        let newton = self.prepare(scene, options);
+        let (x, v) = (state.positions(), state.velocities());
+        let h = match method {
+            Method::BackwardEuler => dt,
+            Method::ImplicitMidpoint => 0.5 * dt,
+        };
+        let problem = StepProblem {
+            scene,
+            x,
+            v,
+            h,
+            t: state.time() + h,
+            step: state.step() + 1,
+        };
+        let mut stats = newton.solve(&problem)?;
+        out.advance_from(state, dt);
+        let w = newton.velocity();
+        let (xo, vo) = out.parts_mut();
+        for i in 0..x.len() {
+            vo[i] = match method {
+                Method::BackwardEuler => w[i],
+                Method::ImplicitMidpoint => w[i] * 2.0 - v[i],
+            };
+            xo[i] = x[i] + w[i] * dt;
+        }
+        finish_step(&self.prepared, scene, state, out, dt, &mut stats)?;
+        Ok(stats)
+    }
+}
+
+macro_rules! implicit_integrator {
+    ($ty:ident, $method:expr, $name:literal) => {
+        impl $ty {
+            #[doc = concat!("The ", $name, " method with the given Newton options.")]
+            pub fn new(options: NewtonOptions) -> Self {
+                $ty {
+                    options,
+                    driver: Driver::default(),
+                }
+            }
+        }
+
+        impl Integrator for $ty {
+            fn name(&self) -> &'static str {
+                $name
+            }
+            fn is_implicit(&self) -> bool {
+                true
+            }
+            fn stability_limit(&self) -> Option<Real> {
+                None
+            }
+            fn prepare(&mut self, scene: &Scene) {
+                self.driver.prepare(scene, self.options);
+            }
+            fn step(
+                &mut self,
+                scene: &Scene,
+                state: &State,
+                out: &mut State,
+                dt: Real,
+            ) -> Result<StepStats, StepError> {
+                let options = self.options;
+                self.driver.step($method, options, (scene, state, out, dt))
+            }
+        }
+    };
 }
 
 /// Backward (implicit) Euler: `M (v' - v) = dt f(x + dt v', v')`, `x' = x + dt v'`.
@@ -48,57 +138,10 @@ impl Workspace {
 pub struct BackwardEuler {
     /// Newton options.
     pub options: NewtonOptions,
-    workspace: Workspace,
+    driver: Driver,
 }
 
-impl BackwardEuler {
-    /// Backward Euler with the given Newton options.
-    pub fn new(options: NewtonOptions) -> Self {
-        BackwardEuler {
-            options,
-            workspace: Workspace::default(),
-        }
-    }
-}
-
-impl Integrator for BackwardEuler {
-    fn name(&self) -> &'static str {
-        "backward Euler"
-    }
-    fn is_implicit(&self) -> bool {
-        true
-    }
-
-    fn stability_limit(&self) -> Option<Real> {
-        None
-    }
-    fn prepare(&mut self, scene: &Scene) {
-        self.workspace.prepare(scene, self.options);
-    }
-    fn step(
-        &mut self,
-        scene: &Scene,
-        state: &State,
-        out: &mut State,
-        dt: Real,
-    ) -> Result<StepStats, StepError> {
-        check_step(scene, state, dt)?;
-        let newton = self.workspace.prepare(scene, self.options);
-        let (x, v) = (state.positions(), state.velocities());
-        let step = state.step() + 1;
-        let stats = newton.solve(scene, x, v, dt, state.time() + dt, step)?;
-        out.advance_from(state, dt);
-        let w = newton.velocity();
-        let (xo, vo) = out.parts_mut();
-        for i in 0..x.len() {
-            vo[i] = w[i];
-            xo[i] = x[i] + w[i] * dt;
-        }
-        let mut stats = stats;
-        finish_step(scene, state, out, dt, &mut stats)?;
-        Ok(stats)
-    }
-}
+implicit_integrator!(BackwardEuler, Method::BackwardEuler, "backward Euler");
 
 /// Implicit midpoint: `x' = x + dt (v + v')/2`, `v' = v + dt f((x + x')/2, (v + v')/2)/m`.
 ///
@@ -111,54 +154,11 @@ impl Integrator for BackwardEuler {
 pub struct ImplicitMidpoint {
     /// Newton options.
     pub options: NewtonOptions,
-    workspace: Workspace,
+    driver: Driver,
 }
 
-impl ImplicitMidpoint {
-    /// Implicit midpoint with the given Newton options.
-    pub fn new(options: NewtonOptions) -> Self {
-        ImplicitMidpoint {
-            options,
-            workspace: Workspace::default(),
-        }
-    }
-}
-
-impl Integrator for ImplicitMidpoint {
-    fn name(&self) -> &'static str {
-        "implicit midpoint"
-    }
-    fn is_implicit(&self) -> bool {
-        true
-    }
-
-    fn stability_limit(&self) -> Option<Real> {
-        None
-    }
-    fn prepare(&mut self, scene: &Scene) {
-        self.workspace.prepare(scene, self.options);
-    }
-    fn step(
-        &mut self,
-        scene: &Scene,
-        state: &State,
-        out: &mut State,
-        dt: Real,
-    ) -> Result<StepStats, StepError> {
-        check_step(scene, state, dt)?;
-        let newton = self.workspace.prepare(scene, self.options);
-        let (x, v) = (state.positions(), state.velocities());
-        let step = state.step() + 1;
-        let stats = newton.solve(scene, x, v, 0.5 * dt, state.time() + 0.5 * dt, step)?;
-        out.advance_from(state, dt);
-        let w = newton.velocity();
-        let (xo, vo) = out.parts_mut();
-        for i in 0..x.len() {
-            vo[i] = w[i] * 2.0 - v[i];
-            xo[i] = x[i] + w[i] * dt;
-        }
-        let mut stats = stats;
-        finish_step(scene, state, out, dt, &mut stats)?;
-        Ok(stats)
-    }
-}
+implicit_integrator!(
+    ImplicitMidpoint,
+    Method::ImplicitMidpoint,
+    "implicit midpoint"
+);

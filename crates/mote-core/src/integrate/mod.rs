@@ -6,21 +6,25 @@
 //! and then maps a state to the next, returning the [`StepStats`] of the work done.
 
 mod explicit;
+pub(crate) mod forces;
 mod implicit;
 mod newton;
+mod registry;
 
 pub use explicit::{ForwardEuler, Rk4, SymplecticEuler, VelocityVerlet};
 pub use implicit::{BackwardEuler, ImplicitMidpoint};
 pub use newton::{Hessian, LinearSolver, NewtonOptions};
+pub use registry::{INTEGRATORS, IntegratorInfo, by_name};
 
 use std::fmt;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::diagnostics::StepStats;
+use crate::contact::{self, CollisionPass};
 use crate::error::StepError;
 use crate::math::Real;
-use crate::scene::Scene;
+use crate::scene::{Layout, Scene};
 use crate::state::State;
+use crate::stats::StepStats;
 
 /// A fixed-step time integrator.
 ///
@@ -47,16 +51,22 @@ pub trait Integrator: Send + Sync + fmt::Debug {
 
     /// The largest `w dt` at which the method is stable on an undamped oscillation of
     /// angular frequency `w` (its stability interval on the imaginary axis), or `None` if it
-    /// is stable at every step (the implicit methods). See [`Scene::stable_dt`].
+    /// is stable at every step (the implicit methods). See [`crate::stability::stable_dt`].
     fn stability_limit(&self) -> Option<Real>;
 
-    /// Builds the buffers (and, for implicit methods, the sparsity pattern and symbolic
-    /// factorisation) for `scene`. `step` calls it when the scene changed since the last
-    /// preparation; calling it ahead keeps that cost out of the first step.
+    /// Builds what the method derives from `scene`: buffers, the collision pass over its
+    /// colliders (candidate index, static poses), and for implicit methods the sparsity
+    /// pattern and symbolic factorisation. Calling it ahead keeps that cost out of the first
+    /// step.
     fn prepare(&mut self, scene: &Scene);
 
     /// Advances `state` by `dt` \[s\] into `out` (whose previous contents are overwritten).
     /// On error `out` holds no meaningful state; `state` is untouched.
+    ///
+    /// `scene` must be the scene the integrator was last prepared for, or one grown from it
+    /// (particles, springs, forces or colliders added, particles pinned): a step prepares
+    /// again when the scene's part counts differ from the prepared ones. To step a different
+    /// scene with the same counts, call [`Integrator::prepare`] first.
     fn step(
         &mut self,
         scene: &Scene,
@@ -74,10 +84,30 @@ pub(crate) fn check_step(scene: &Scene, state: &State, dt: Real) -> Result<(), S
     scene.check_state(state)
 }
 
+/// What every integrator derives from a scene when prepared for it: the collision pass.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Prepared {
+    layout: Option<Layout>,
+    collisions: CollisionPass,
+}
+
+impl Prepared {
+    /// Builds for `scene` unless already built for its layout; true when it did.
+    pub fn prepare(&mut self, scene: &Scene) -> bool {
+        if self.layout == Some(scene.layout()) {
+            return false;
+        }
+        self.layout = Some(scene.layout());
+        self.collisions = CollisionPass::new(scene.colliders());
+        true
+    }
+}
+
 /// Ends a step: the check for non-finite values (which must not reach the collision queries),
 /// then the collision pass (only when the scene has colliders). Returns whether the
 /// collision pass changed `out`.
 pub(crate) fn finish_step(
+    prepared: &Prepared,
     scene: &Scene,
     state: &State,
     out: &mut State,
@@ -85,7 +115,8 @@ pub(crate) fn finish_step(
     stats: &mut StepStats,
 ) -> Result<bool, StepError> {
     check_finite(out)?;
-    Ok(!scene.collision().is_empty() && crate::collision::resolve(scene, state, out, dt, stats))
+    let pass = &prepared.collisions;
+    Ok(!pass.is_empty() && contact::resolve(pass, scene, state, out, dt, stats))
 }
 
 /// Fails with [`StepError::Diverged`] if `out` has a non-finite value.
@@ -97,18 +128,6 @@ pub(crate) fn check_finite(out: &State) -> Result<(), StepError> {
             quantity,
         }),
         None => Ok(()),
-    }
-}
-
-/// The [`StepError`] for a failed user force in step `step`.
-pub(crate) fn force_failure(
-    step: u64,
-    (force, source): crate::forces::UserForceFailure,
-) -> StepError {
-    StepError::Force {
-        step,
-        force,
-        source,
     }
 }
 

@@ -1,5 +1,6 @@
 //! The collision pass run after every step of a scene with colliders (see the module docs of
-//! [`crate::collision`]).
+//! [`crate::collision`]): the colliders sorted for candidate search, built once when an
+//! integrator is prepared for a scene, and the time-of-impact response.
 
 use std::time::Instant;
 
@@ -9,17 +10,17 @@ use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d_f64::query::{self, Ray, ShapeCastOptions};
 use parry3d_f64::shape::Ball;
 
-use super::shape::Interior;
-use super::{Collider, MAX_HITS, Response, SKIN, glam, nalgebra};
-use crate::diagnostics::StepStats;
+use crate::collision::shape::{Interior, below_height_field, glam, nalgebra};
+use crate::collision::{Collider, MAX_HITS, Response, SKIN};
 use crate::math::{Real, Vec3};
 use crate::scene::Scene;
 use crate::state::State;
+use crate::stats::StepStats;
 
 /// Static bounded colliders beyond which candidates come from a bounding-volume hierarchy.
 const BVH_THRESHOLD: usize = 8;
 
-/// The scene's colliders, sorted for candidate search: kinematic and unbounded ones (every
+/// A scene's colliders, sorted for candidate search: kinematic and unbounded ones (every
 /// particle tests them), and static bounded ones (by box: a list or a hierarchy).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct CollisionPass {
@@ -52,17 +53,23 @@ struct Hit {
 }
 
 impl CollisionPass {
-    pub fn colliders(&self) -> &[Collider] {
-        &self.colliders
-    }
-
     pub fn is_empty(&self) -> bool {
         self.colliders.is_empty()
     }
 
-    /// Adds colliders (already validated) and rebuilds the candidate index.
-    pub fn extend(&mut self, colliders: impl IntoIterator<Item = Collider>) {
-        self.colliders.extend(colliders);
+    /// The pass over `colliders` (already validated): their static poses, half-space planes,
+    /// boxes and, past [`BVH_THRESHOLD`] bounded ones, the hierarchy over the boxes.
+    pub fn new(colliders: &[Collider]) -> Self {
+        let mut pass = CollisionPass {
+            colliders: colliders.to_vec(),
+            ..Default::default()
+        };
+        pass.index();
+        pass
+    }
+
+    /// Builds the candidate index of the colliders.
+    fn index(&mut self) {
         self.fixed = self
             .colliders
             .iter()
@@ -250,20 +257,6 @@ impl CollisionPass {
     }
 }
 
-/// Whether local point `p` is below the surface of a height field.
-pub(super) fn below_height_field(shape: &dyn parry3d_f64::shape::Shape, p: Vector) -> bool {
-    let top = shape.compute_local_aabb().maxs.y;
-    if p.y > top {
-        return false;
-    }
-    let from = Vector::new(p.x, top + 1.0, p.z);
-    let down = Ray::new(from, Vector::new(0.0, -1.0, 0.0));
-    match shape.cast_local_ray(&down, Real::MAX, false) {
-        Some(toi) => p.y < from.y - toi,
-        None => false,
-    }
-}
-
 /// The outward normal of a shape at a point on its boundary.
 fn feature_normal(shape: &dyn parry3d_f64::shape::Shape, p: Vector) -> Option<Vector> {
     let (proj, feature) = shape.project_local_point_and_get_feature(p);
@@ -300,6 +293,7 @@ fn apply_friction(vt: &Vec3, mu: Real, dvn: Real) -> Vec3 {
 /// Resolves the collisions of the step `state -> out` of length `dt`; returns whether any
 /// particle was changed.
 pub(crate) fn resolve(
+    pass: &CollisionPass,
     scene: &Scene,
     state: &State,
     out: &mut State,
@@ -307,7 +301,6 @@ pub(crate) fn resolve(
     stats: &mut StepStats,
 ) -> bool {
     let started = Instant::now();
-    let pass = scene.collision();
     let (x, v) = (state.positions(), state.velocities());
     let inv = scene.inverse_masses();
     let t0 = state.time();

@@ -1,0 +1,199 @@
+//! Newton's direction: assemble the Newton matrix, factorise it (the full one, or where it is
+//! indefinite the projected one), and solve.
+
+use std::time::Instant;
+
+use crate::error::StepError;
+use crate::forces::{JacobianBlock, jacobian, spring};
+use crate::integrate::forces::force_failure;
+use crate::linsolve::{BlockMatrix, NONE};
+use crate::math::{Mat3, Real, Vec3, outer};
+use crate::scene::Scene;
+use crate::stats::StepStats;
+
+use super::{Hessian, LinearSolver, NewtonSolver, StepProblem};
+
+impl NewtonSolver {
+    /// Assembles the full matrix `H` at the current iterate and factorises it, or, where it
+    /// is not positive definite (or [`Hessian::Projected`] asks), the projected one; leaves
+    /// `gradient = -r` and the solution of the factorised system for it in `rhs`.
+    pub(super) fn direction(
+        &mut self,
+        p: &StepProblem<'_>,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        let (scene, h) = (p.scene, p.h);
+        if scene.force_count() > 0 {
+            self.user_jacobian(p)?;
+        }
+        for (k, &i) in self.blocks.free_particles.iter().enumerate() {
+            let r = self.residual(p, i);
+            self.gradient[3 * k..3 * k + 3].copy_from_slice(&[-r.x, -r.y, -r.z]);
+        }
+        self.assemble(scene, h, false, stats);
+        self.projected = false;
+        if self.options.hessian != Hessian::Projected {
+            self.rhs.copy_from_slice(&self.gradient);
+            if self.solve_linear(false, stats) {
+                self.newton_step.copy_from_slice(&self.rhs);
+                return Ok(());
+            }
+            stats.projection_fallbacks += 1;
+        }
+        self.projected = true;
+        self.assemble(scene, h, true, stats);
+        self.rhs.copy_from_slice(&self.gradient);
+        if self.solve_linear(true, stats) {
+            self.newton_step.copy_from_slice(&self.rhs);
+            return Ok(());
+        }
+        // Only an indefinite user-force Jacobian can get here.
+        Err(StepError::NewtonDidNotConverge {
+            step: p.step,
+            iterations: stats.newton_iterations as usize,
+            residual: self.residual_norm(p),
+        })
+    }
+
+    /// The user forces' Jacobian blocks at the current iterate, analytic where a force has
+    /// one, forward differences otherwise.
+    fn user_jacobian(&mut self, p: &StepProblem<'_>) -> Result<(), StepError> {
+        self.jacobian.clear();
+        for (index, force) in p.scene.forces().iter().enumerate() {
+            let fd = &mut self.differences;
+            jacobian::add_jacobian(&**force, p.t, &self.y, &self.w, fd, &mut self.jacobian)
+                .map_err(|e| force_failure(p.step, (index, e)))?;
+        }
+        Ok(())
+    }
+
+    /// Assembles the full matrix (into `full`) or the projected one (into `blocks`) at the
+    /// current iterate, counted and timed in `stats`.
+    pub(super) fn assemble(
+        &mut self,
+        scene: &Scene,
+        h: Real,
+        projected: bool,
+        stats: &mut StepStats,
+    ) {
+        let started = Instant::now();
+        let matrix = if projected {
+            &mut self.blocks
+        } else {
+            &mut self.full
+        };
+        assemble(
+            matrix,
+            scene,
+            &self.y,
+            &self.tension,
+            &self.jacobian,
+            h,
+            projected,
+        );
+        stats.jacobian_assemblies += 1;
+        stats.assembly_time += started.elapsed();
+    }
+
+    /// Solves the factorised system for `rhs` in place, with the full matrix or the projected
+    /// one; false if that matrix is not positive definite.
+    pub(super) fn solve_linear(&mut self, projected: bool, stats: &mut StepStats) -> bool {
+        let matrix = if projected { &self.blocks } else { &self.full };
+        if let Some(cholesky) = &mut self.cholesky {
+            let started = Instant::now();
+            let factored = cholesky.factorize(matrix).is_ok();
+            stats.factorization_time += started.elapsed();
+            if !factored {
+                return false;
+            }
+            stats.factorizations += 1;
+            let started = Instant::now();
+            cholesky.solve_in_place(&mut self.rhs);
+            stats.solve_time += started.elapsed();
+            true
+        } else if let Some(cg) = &mut self.cg {
+            let LinearSolver::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            } = self.options.linear_solver
+            else {
+                unreachable!("a CG workspace exists only for the CG solver")
+            };
+            let started = Instant::now();
+            let result = cg.solve_in_place(matrix, &mut self.rhs, tolerance, max_iterations);
+            stats.solve_time += started.elapsed();
+            match result {
+                Ok(iterations) => {
+                    stats.linear_iterations += iterations as u64;
+                    true
+                }
+                Err(_) => false,
+            }
+        } else {
+            // Block-diagonal system: one 3x3 solve per free particle, no sparse machinery.
+            let started = Instant::now();
+            for (k, d) in matrix.diag.iter().enumerate() {
+                let Some(llt) = d.cholesky() else {
+                    return false;
+                };
+                let b = Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]);
+                self.rhs[3 * k..3 * k + 3].copy_from_slice(llt.solve(&b).as_slice());
+            }
+            stats.solve_time += started.elapsed();
+            true
+        }
+    }
+}
+
+/// Fills the blocks of `H = M - h df/dv - h^2 df/dx` at the positions `y`, each spring's
+/// transverse stiffness taken at its entry of `tension` \[N\], with the user-force blocks
+/// `jacobian`; `project` clamps the tensions at 0, which makes each block positive
+/// semidefinite.
+pub(super) fn assemble(
+    blocks: &mut BlockMatrix,
+    scene: &Scene,
+    y: &[Vec3],
+    tension: &[Real],
+    jacobian: &[JacobianBlock],
+    h: Real,
+    project: bool,
+) {
+    let drag = scene.drag();
+    for (d, &i) in blocks.diag.iter_mut().zip(&blocks.free_particles) {
+        *d = Mat3::identity() * (scene.masses()[i] + h * drag);
+    }
+    blocks.off.fill(Mat3::zeros());
+    let h2 = h * h;
+    for ((link, &sb), &t) in scene.links().iter().zip(&blocks.spring_block).zip(tension) {
+        let (a, b) = (link.a, link.b);
+        let Some(e) = spring::eval(link, &y[a], &y[b]) else {
+            continue;
+        };
+        let mut block = spring::stiffness_at_tension(link, &e.u, e.len, t, project) * h2;
+        if link.c > 0.0 {
+            // Damper: -df/dv = c u u^T. Its position derivative is left out (quasi-Newton).
+            block += outer(&e.u) * (h * link.c);
+        }
+        for p in [a, b] {
+            let fp = blocks.free_index[p];
+            if fp != NONE {
+                blocks.diag[fp] += block;
+            }
+        }
+        if sb != NONE {
+            blocks.off[sb] -= block;
+        }
+    }
+    for jb in jacobian {
+        let (fi, fj) = (blocks.free_index[jb.i], blocks.free_index[jb.j]);
+        if fi == NONE || fj == NONE {
+            continue;
+        }
+        let x = -(jb.dfdx * h2 + jb.dfdv * h);
+        if fi == fj {
+            blocks.diag[fi] += (x + x.transpose()) * 0.5;
+        } else if let Some((b, transposed)) = blocks.pair(fi, fj) {
+            blocks.off[b] += if transposed { x.transpose() } else { x } * 0.5;
+        }
+    }
+}

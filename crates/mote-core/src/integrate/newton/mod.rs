@@ -1,0 +1,238 @@
+//! Newton's method for one implicit step, shared by backward Euler and implicit midpoint.
+//!
+//! Both methods reduce to one problem, a [`StepProblem`]: given `(x, v)`, a step `h` and a
+//! time `t`, find the velocity `w` with
+//!
+//! `r(w) = M (w - v) - h f(x + h w, w) = 0`.
+//!
+//! Backward Euler takes `h = dt` and `v' = w`; implicit midpoint takes `h = dt/2`, `w` the
+//! midpoint velocity, `v' = 2w - v` (both then move `x' = x + dt w`). `r` is the gradient of
+//! the incremental potential ([`merit`])
+//!
+//! `E(w) = 1/2 (w - v)^T M (w - v) + U(x + h w) - h m g . w + h D(w)`,
+//!
+//! with `U` the spring energy and `D` the dissipation of drag and dampers (damper directions
+//! lagged at the current iterate, user forces linearised there), so the step is found by
+//! minimising `E`. Each iteration:
+//!
+//! 1. [`direction`]: assemble `H = M - h df/dv - h^2 df/dx` and factorise it by Cholesky: the
+//!    full matrix if it is positive definite, otherwise the projected one (each compressed
+//!    spring's block clamped to positive semidefinite; compressed springs make `H`
+//!    indefinite, as in a buckling cloth);
+//! 2. [`newton_cg`]: refine the factorised step by conjugate gradients on the Newton operator
+//!    (the full `H`, plus the symmetric part of the dampers' position derivative, which `E`
+//!    holds fixed), preconditioned by that factor, stopped at the inner tolerance or on the
+//!    first direction of negative curvature. Without dampers and with a positive definite
+//!    `H`, the factorised step is already the Newton step;
+//! 3. [`tensions`]: predict each spring's tension after the correction; the next matrix takes
+//!    its transverse stiffness there (Newton with the tensions as unknowns, eliminated);
+//! 4. [`line_search`]: backtracking (Armijo) on `E`;
+//! 5. [`stopping`]: the residual per particle against the tolerance and the round-off floor.
+//!
+//! Where it is slow: very stiff, large cloth, whose first steps fall back to the projected
+//! matrix in almost every iteration (at k = 1e5 a compressive strain of 4e-8 already outweighs
+//! the masses, `m l / (k h^2)`); iterations per step grow with k and with N. The measured
+//! counts are in `benches/README.md`.
+
+mod direction;
+mod line_search;
+mod merit;
+mod newton_cg;
+mod options;
+mod stopping;
+mod tensions;
+
+pub use options::{Hessian, LinearSolver, NewtonOptions};
+
+use crate::error::StepError;
+use crate::forces::jacobian::Differences;
+use crate::forces::{Coupling, JacobianBlock};
+use crate::linsolve::{BlockMatrix, Cholesky, ConjugateGradient};
+use crate::math::{Real, Vec3};
+use crate::scene::{Layout, Scene};
+use crate::stats::StepStats;
+
+/// One implicit step's nonlinear problem: find `w` with `M (w - v) = h f(x + h w, w)` at time
+/// `t`, in step number `step` (which names the step in errors).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StepProblem<'a> {
+    pub scene: &'a Scene,
+    /// Positions at the start of the step \[m\].
+    pub x: &'a [Vec3],
+    /// Velocities at the start of the step [m/s].
+    pub v: &'a [Vec3],
+    /// The step of the velocity update \[s\].
+    pub h: Real,
+    /// The time the forces are evaluated at \[s\].
+    pub t: Real,
+    pub step: u64,
+}
+
+/// Newton's workspace for one scene: block pattern, factorisation, buffers.
+#[derive(Debug)]
+pub(crate) struct NewtonSolver {
+    layout: Layout,
+    options: NewtonOptions,
+    blocks: BlockMatrix,
+    cholesky: Option<Cholesky>,
+    cg: Option<ConjugateGradient>,
+    has_dampers: bool,
+    /// Whether the last correction came from the projected matrix.
+    projected: bool,
+    /// The full matrix `H` at the current iterate (`blocks` holds the projected one).
+    full: BlockMatrix,
+    // Per free unknown: `-r`, the factorised solution for it, and Newton–CG's r, z, p, q (its
+    // iterate is built in `rhs`).
+    gradient: Vec<Real>,
+    newton_step: Vec<Real>,
+    pcg: [Vec<Real>; 4],
+    // Per particle.
+    w: Vec<Vec3>,
+    w_trial: Vec<Vec3>,
+    y: Vec<Vec3>,
+    f: Vec<Vec3>,
+    f_trial: Vec<Vec3>,
+    f_user: Vec<Vec3>,
+    f_user_trial: Vec<Vec3>,
+    scale: Vec<Real>,
+    // Per spring (only with dampers): directions at the current iterate and the trial.
+    u: Vec<Vec3>,
+    u_trial: Vec<Vec3>,
+    // Per spring: the tension the Newton matrix takes for it, and the one the current
+    // correction predicts (see [`NewtonSolver::predict_tensions`]).
+    tension: Vec<Real>,
+    predicted: Vec<Real>,
+    // Per free unknown.
+    rhs: Vec<Real>,
+    // User-force Jacobians.
+    jacobian: Vec<JacobianBlock>,
+    differences: Differences,
+}
+
+impl NewtonSolver {
+    pub fn new(scene: &Scene, options: NewtonOptions) -> Self {
+        let dense: Vec<Vec<usize>> = scene
+            .forces()
+            .iter()
+            .filter_map(|f| match f.coupling() {
+                Coupling::Dense(particles) => Some(particles),
+                Coupling::PerParticle => None,
+            })
+            .collect();
+        let springs = scene.links().iter().map(|l| (l.a, l.b));
+        let blocks = BlockMatrix::new(
+            scene.inverse_masses(),
+            springs,
+            dense.iter().map(Vec::as_slice),
+        );
+        let n = scene.particle_count();
+        let direct = !blocks.is_block_diagonal();
+        let (cholesky, cg) = match options.linear_solver {
+            _ if !direct => (None, None),
+            LinearSolver::Cholesky => (Some(Cholesky::new(&blocks)), None),
+            LinearSolver::ConjugateGradient { .. } => (None, Some(ConjugateGradient::new(&blocks))),
+        };
+        let has_dampers = scene.has_dampers();
+        let springs = if has_dampers { scene.spring_count() } else { 0 };
+        let users = scene.force_count() > 0;
+        let per_user = |len| {
+            if users {
+                vec![Vec3::zeros(); len]
+            } else {
+                Vec::new()
+            }
+        };
+        let unknowns = 3 * blocks.block_count();
+        let full = blocks.clone();
+        let pcg = std::array::from_fn(|_| vec![0.0; 3 * blocks.block_count()]);
+        NewtonSolver {
+            layout: scene.layout(),
+            options,
+            rhs: vec![0.0; 3 * blocks.block_count()],
+            blocks,
+            cholesky,
+            cg,
+            has_dampers,
+            projected: false,
+            full,
+            gradient: vec![0.0; unknowns],
+            newton_step: vec![0.0; unknowns],
+            pcg,
+            w: vec![Vec3::zeros(); n],
+            w_trial: vec![Vec3::zeros(); n],
+            y: vec![Vec3::zeros(); n],
+            f: vec![Vec3::zeros(); n],
+            f_trial: vec![Vec3::zeros(); n],
+            f_user: per_user(n),
+            f_user_trial: per_user(n),
+            scale: vec![0.0; n],
+            u: vec![Vec3::zeros(); springs],
+            u_trial: vec![Vec3::zeros(); springs],
+            tension: vec![0.0; scene.spring_count()],
+            predicted: vec![0.0; scene.spring_count()],
+            jacobian: Vec::new(),
+            differences: Differences::new(if users { n } else { 0 }),
+        }
+    }
+
+    /// Whether this workspace was built for `scene` as it is now.
+    pub fn fits(&self, scene: &Scene) -> bool {
+        self.layout == scene.layout()
+    }
+
+    /// Lets the options change without rebuilding the pattern when the solver kind stays.
+    pub fn options_match(&self, options: &NewtonOptions) -> bool {
+        std::mem::discriminant(&self.options.linear_solver)
+            == std::mem::discriminant(&options.linear_solver)
+    }
+
+    pub fn set_options(&mut self, options: NewtonOptions) {
+        self.options = options;
+    }
+
+    /// The solution velocity `w` of the last solve.
+    pub fn velocity(&self) -> &[Vec3] {
+        &self.w
+    }
+
+    /// Solves `M (w - v) = h f(x + h w, w)` at time `t` for `w` (then in [`Self::velocity`]).
+    pub fn solve(&mut self, p: &StepProblem<'_>) -> Result<StepStats, StepError> {
+        let mut stats = StepStats {
+            steps: 1,
+            ..Default::default()
+        };
+        let opts = self.options;
+        self.w.copy_from_slice(p.v);
+        let mut merit = self.evaluate(p, false)?;
+        stats.force_evaluations += 1;
+        self.accept_trial();
+        self.start_tensions(p.scene);
+        let r0 = self.residual_norm(p);
+        let threshold = opts.tolerance * r0 + opts.absolute_tolerance;
+        // At least one iteration unless the residual is zero: the round-off floor is a
+        // conservative bound, and on cloth-100 at k = 1e9 it exceeds the residual of gravity
+        // itself (5.7 against 0.16 m/s), where stopping at once leaves the cloth in the air.
+        let mut converged = r0 == 0.0;
+        while !converged && (stats.newton_iterations as usize) < opts.max_iterations {
+            stats.newton_iterations += 1;
+            self.direction(p, &mut stats)?;
+            self.newton_cg(p.scene, p.h, &mut stats);
+            self.predict_tensions(p.scene, p.h);
+            let alpha = self.line_search(p, &mut merit, &mut stats)?;
+            let stalled = self.stalled(alpha);
+            self.accept_trial();
+            self.move_tensions(alpha);
+            converged = self.converged(p, threshold) || stalled;
+        }
+        stats.residual = self.residual_norm(p);
+        stats.converged = converged;
+        if !converged && !opts.accept_unconverged {
+            return Err(StepError::NewtonDidNotConverge {
+                step: p.step,
+                iterations: stats.newton_iterations as usize,
+                residual: stats.residual,
+            });
+        }
+        Ok(stats)
+    }
+}

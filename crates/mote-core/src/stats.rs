@@ -1,0 +1,96 @@
+//! The work counters of a step: what each step did and how long it took.
+
+use std::ops::AddAssign;
+use std::time::Duration;
+
+use crate::math::Real;
+
+/// The work one step (or several, added up) did.
+///
+/// These counters prove that a scene does only the work it needs: an explicit method reports
+/// no Jacobian assemblies, backward Euler on a spring-free scene no factorisations.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepStats {
+    /// Steps counted in these statistics.
+    pub steps: u64,
+    /// Evaluations of the total force.
+    pub force_evaluations: u64,
+    /// Assemblies of the Newton matrix `M - h df/dv - h^2 df/dx`.
+    pub jacobian_assemblies: u64,
+    /// Sparse Cholesky numeric factorisations.
+    pub factorizations: u64,
+    /// Factorisations of the exact Newton matrix that failed (indefinite) and were redone with
+    /// the positive-semidefinite projection of the spring blocks.
+    pub projection_fallbacks: u64,
+    /// Iterations of the iterative linear solver: conjugate gradients, or the truncated
+    /// conjugate gradients on an indefinite Newton matrix.
+    pub linear_iterations: u64,
+    /// Newton iterations.
+    pub newton_iterations: u64,
+    /// Step-length halvings of the line search.
+    pub line_search_backtracks: u64,
+    /// Final Newton residual of the last step: the largest velocity error [m/s] (0 for
+    /// explicit methods).
+    pub residual: Real,
+    /// Whether every Newton solve reached its tolerance (true for explicit methods).
+    pub converged: bool,
+    /// Time-of-impact queries of the collision pass: one per particle, collider and cast
+    /// (0 in a scene without colliders).
+    pub time_of_impact_queries: u64,
+    /// Impacts a collider responded to (the particle was approaching the surface).
+    pub contacts: u64,
+    /// Pieces of particle motion after a hit: one per hit handled.
+    pub collision_substeps: u64,
+    /// Particles projected out of a collider they were inside.
+    pub push_outs: u64,
+    /// Time spent assembling Newton matrices.
+    pub assembly_time: Duration,
+    /// Time spent in numeric factorisations.
+    pub factorization_time: Duration,
+    /// Time spent in linear solves (triangular solves or conjugate gradients).
+    pub solve_time: Duration,
+    /// Time spent in the collision pass.
+    pub collision_time: Duration,
+}
+
+impl StepStats {
+    /// Statistics of one explicit step with `force_evaluations` evaluations.
+    pub(crate) fn explicit(force_evaluations: u64) -> Self {
+        StepStats {
+            steps: 1,
+            force_evaluations,
+            converged: true,
+            ..Default::default()
+        }
+    }
+}
+
+impl AddAssign for StepStats {
+    /// Adds up counters and times; the residual becomes the later one, `converged` the
+    /// conjunction.
+    fn add_assign(&mut self, o: StepStats) {
+        let converged = if self.steps == 0 {
+            o.converged
+        } else {
+            self.converged && o.converged
+        };
+        self.steps += o.steps;
+        self.force_evaluations += o.force_evaluations;
+        self.jacobian_assemblies += o.jacobian_assemblies;
+        self.factorizations += o.factorizations;
+        self.projection_fallbacks += o.projection_fallbacks;
+        self.linear_iterations += o.linear_iterations;
+        self.newton_iterations += o.newton_iterations;
+        self.line_search_backtracks += o.line_search_backtracks;
+        self.time_of_impact_queries += o.time_of_impact_queries;
+        self.contacts += o.contacts;
+        self.collision_substeps += o.collision_substeps;
+        self.push_outs += o.push_outs;
+        self.residual = o.residual;
+        self.converged = converged;
+        self.assembly_time += o.assembly_time;
+        self.factorization_time += o.factorization_time;
+        self.solve_time += o.solve_time;
+        self.collision_time += o.collision_time;
+    }
+}
