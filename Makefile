@@ -1,5 +1,5 @@
 # The project's commands. `make test` is what CI runs (.ci/run); the README lists both.
-.PHONY: demo test rust-test python-test bench
+.PHONY: demo test rust-test lean-test python-test bench
 
 PYTHON ?= python3
 
@@ -15,6 +15,12 @@ rust-test:
 	cargo clippy --workspace --all-targets --release -- -D warnings
 	cargo test --workspace --release --exclude mote-py
 	RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
+	$(MAKE) lean-test
+
+# The explicit-only engine (no parry, no faer): built, linted and tested on its own.
+lean-test:
+	cargo clippy --workspace --exclude mote-py --all-targets --release --no-default-features -- -D warnings
+	cargo test --workspace --exclude mote-py --release --no-default-features --lib --tests
 
 # Installs the package as a user would (pip install .) and runs its tests against it.
 python-test:

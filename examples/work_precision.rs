@@ -3,21 +3,8 @@
 //!
 //! `cargo run --release --example work_precision -- [problem ...]`
 
+use mote::integrate::INTEGRATORS;
 use mote::report::{self, PROBLEMS, Run};
-use mote::{
-    BackwardEuler, ForwardEuler, ImplicitMidpoint, Integrator, Rk4, SymplecticEuler, VelocityVerlet,
-};
-
-type Maker = fn() -> Box<dyn Integrator>;
-
-const INTEGRATORS: [Maker; 6] = [
-    || Box::new(ForwardEuler::new()),
-    || Box::new(SymplecticEuler::new()),
-    || Box::new(VelocityVerlet::new()),
-    || Box::new(Rk4::new()),
-    || Box::new(BackwardEuler::default()),
-    || Box::new(ImplicitMidpoint::default()),
-];
 
 /// Steps per sample interval: dt = T / (20 n).
 const SWEEP: [usize; 5] = [4, 16, 64, 256, 1024];
@@ -41,9 +28,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "| integrator | dt [s] | final error | max error | energy drift | time [ms] | outcome |"
         );
         println!("|---|---|---|---|---|---|---|");
-        for make in INTEGRATORS {
+        for info in INTEGRATORS {
             for per_sample in SWEEP {
-                let run: Run = report::measure(&problem, &make, per_sample, 1, &truth);
+                let run: Run = report::measure(&problem, &info.make, per_sample, 1, &truth);
                 let outcome = match (&run.failure, run.failed_at) {
                     (Some(_), Some(step)) => format!("diverged at step {step}"),
                     (Some(e), None) => e.clone(),

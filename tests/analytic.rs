@@ -3,7 +3,7 @@
 //! a force or an integrator is wrong by far more than its truncation error.
 
 mod common;
-use common::{ALL, Oscillator, run};
+use common::{Oscillator, all, run};
 use mote::{Particle, Scene, Vec3};
 
 /// The damped oscillator at zeta = 0.1: every method within its own truncation error of the
@@ -18,7 +18,7 @@ fn damped_oscillator_follows_the_exact_solution() {
     let t_end = 3.0;
     let steps = 3000;
     let dt = t_end / steps as f64;
-    for name in ALL {
+    for name in all() {
         let sim = run(osc.scene(), name, t_end, steps);
         let x = sim.state().positions()[1].x - osc.l;
         let error = (x - osc.displacement(t_end)).abs();
@@ -42,7 +42,7 @@ fn projectile_matches_the_parabola_with_the_known_offsets() {
     let v0 = Vec3::new(3.0, 4.0, 1.0);
     let (t, steps) = (1.0, 100);
     let dt = t / steps as f64;
-    for name in ALL {
+    for name in all() {
         let mut scene = Scene::new();
         scene.set_gravity(g).unwrap();
         scene

@@ -11,9 +11,11 @@
 //! after each bounce, extrapolated ballistically (exact in free flight): `y + v_y^2/(2g)`,
 //! and `t - (v_b - v_y)/g` with `v_b = sqrt(v_y^2 + 2 g y)`.
 
-use mote::{
-    Collider, Material, Particle, Real, Scene, Shape, Simulation, State, Vec3, VelocityVerlet,
-};
+#![cfg(feature = "collision")]
+
+#[cfg(feature = "collision")]
+use mote::{Collider, Material, Shape};
+use mote::{Particle, Real, Scene, Simulation, State, Vec3, VelocityVerlet};
 
 const G: Real = 9.8;
 const H: Real = 1.0;

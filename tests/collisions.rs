@@ -2,10 +2,13 @@
 //! kinematic colliders, a cloth draped on a sphere, and the work a scene without colliders
 //! does not do.
 
-use mote::{
-    BackwardEuler, Collider, Material, Particle, Real, Scene, Shape, Simulation, Vec3,
-    VelocityVerlet, problems,
-};
+#![cfg(feature = "collision")]
+
+#[cfg(feature = "implicit")]
+use mote::BackwardEuler;
+#[cfg(feature = "collision")]
+use mote::{Collider, Material, Shape};
+use mote::{Particle, Real, Scene, Simulation, Vec3, VelocityVerlet, problems};
 
 const G: Real = 9.8;
 

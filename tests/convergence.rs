@@ -4,7 +4,7 @@
 //! within 0.15 — the asymptotic range is chosen so higher-order terms shift it by < 0.1.
 
 mod common;
-use common::{ALL, Oscillator, run};
+use common::{Oscillator, all, run};
 
 const T_END: f64 = 2.0;
 const ORDER_TOLERANCE: f64 = 0.15;
@@ -18,7 +18,7 @@ fn error(name: &str, steps: u64) -> f64 {
 
 #[test]
 fn measured_orders_match_the_methods() {
-    for name in ALL {
+    for name in all() {
         let (order, steps) = match name {
             "rk4" => (4.0, 50),
             "velocity_verlet" | "implicit_midpoint" => (2.0, 200),

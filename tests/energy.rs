@@ -4,9 +4,9 @@
 
 mod common;
 use common::Oscillator;
-use mote::{
-    BackwardEuler, ForwardEuler, ImplicitMidpoint, NewtonOptions, Simulation, SymplecticEuler,
-};
+#[cfg(feature = "implicit")]
+use mote::{BackwardEuler, ImplicitMidpoint, NewtonOptions};
+use mote::{ForwardEuler, Simulation, SymplecticEuler};
 
 fn energies(sim: &mut Simulation, dt: f64, steps: usize) -> Vec<f64> {
     let mut e = vec![sim.energy().total()];
@@ -34,6 +34,7 @@ fn forward_euler_grows_by_one_plus_w2_dt2_per_step() {
     }
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn backward_euler_strictly_decreases_the_energy() {
     let osc = Oscillator::UNIT;
@@ -57,6 +58,7 @@ fn backward_euler_strictly_decreases_the_energy() {
     );
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn implicit_midpoint_conserves_the_energy() {
     let osc = Oscillator::UNIT;

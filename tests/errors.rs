@@ -1,12 +1,16 @@
 //! Bad input gets a typed error naming the culprit, and leaves the scene or state as it was.
 //! Every variant of `SceneError` and `StepError` is reached here.
+// The lean build (`--no-default-features`) leaves out the tests that need the implicit or
+// collision features, and some helpers with them.
+#![cfg_attr(not(all(feature = "implicit", feature = "collision")), allow(unused))]
 
 mod common;
 use common::Oscillator;
+#[cfg(feature = "implicit")]
+use mote::{BackwardEuler, NewtonOptions};
 use mote::{
-    BackwardEuler, Coupling, Force, ForceError, ForwardEuler, Integrator, NewtonOptions, Particle,
-    Quantity, Real, Scene, SceneError, Simulation, Spring, StepError, SymplecticEuler, Vec3,
-    problems,
+    Coupling, Force, ForceError, ForwardEuler, Integrator, Particle, Quantity, Real, Scene,
+    SceneError, Simulation, Spring, StepError, SymplecticEuler, Vec3, problems,
 };
 
 fn two_particles() -> Scene {
@@ -198,6 +202,7 @@ fn invalid_scene_parameters_are_refused() {
     assert_eq!(scene.force_count(), 0);
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn invalid_time_steps_are_refused() {
     let scene = Oscillator::UNIT.scene();
@@ -238,6 +243,7 @@ fn a_state_of_the_wrong_size_is_refused() {
     assert!(sim.set_state(other).is_err());
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn newton_that_runs_out_of_iterations_is_reported() {
     // One iteration cannot solve a nonlinear step; without accept_unconverged it is an error
@@ -263,6 +269,7 @@ fn newton_that_runs_out_of_iterations_is_reported() {
     assert_eq!(sim.state(), &before);
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn a_failing_user_force_is_passed_through() {
     #[derive(Debug)]
@@ -331,6 +338,7 @@ fn divergence_names_the_step_and_the_particle() {
     assert!(sim.state().first_non_finite().is_none());
 }
 
+#[cfg(feature = "collision")]
 /// Shapes refuse bad geometry with the shape and parameter named; materials and placements
 /// are refused when the collider is added, and the scene keeps its colliders.
 #[test]
@@ -433,6 +441,7 @@ fn invalid_shapes_and_colliders_are_refused() {
     );
 }
 
+#[cfg(feature = "collision")]
 /// A closed mesh read from an OBJ file (quads fanned into triangles, given inward-facing) is
 /// oriented outwards: a point inside it is inside.
 #[test]

@@ -47,6 +47,7 @@ fn stiff_spring_shows_explicit_divergence_and_implicit_stability() {
     assert!(out.contains("backward Euler: stable"), "{out}");
 }
 
+#[cfg(feature = "collision")]
 #[test]
 fn cloth_drapes_on_the_sphere_and_reaches_the_ground() {
     let out = run("cloth_on_sphere", &["16", "1e3", "2"]);

@@ -3,7 +3,7 @@
 //! opposite forces. A violation would be of the order of the momentum itself.
 
 mod common;
-use common::{ALL, integrator};
+use common::{all, integrator};
 use mote::{Particle, Scene, Simulation, Spring, Vec3};
 
 fn free_network() -> Scene {
@@ -38,7 +38,7 @@ fn free_network() -> Scene {
 
 #[test]
 fn every_integrator_conserves_linear_momentum() {
-    for name in ALL {
+    for name in all() {
         let scene = free_network();
         let p0 = mote::diagnostics::momentum(&scene, &scene.initial_state());
         let mut sim = Simulation::with_boxed(scene, integrator(name));

@@ -2,10 +2,11 @@
 //! at a large step, where the spring rotates), visible in the residual sequence; and cloth-N
 //! at dt = 1/60 s converging in every step for k from 1e3 to 1e9 with the default options.
 
-use mote::{
-    BackwardEuler, ImplicitMidpoint, Integrator, NewtonOptions, Particle, Scene, Simulation,
-    Spring, Vec3, problems,
-};
+#![cfg(feature = "implicit")]
+
+#[cfg(feature = "implicit")]
+use mote::{BackwardEuler, ImplicitMidpoint, NewtonOptions};
+use mote::{Integrator, Particle, Scene, Simulation, Spring, Vec3, problems};
 
 fn pendulum() -> Scene {
     let mut scene = Scene::new();

@@ -1,8 +1,13 @@
 //! The built-in accuracy problems through the Rust report API: exact solutions where there
 //! are closed forms, references verified by self-convergence, and the measured orders.
+// The lean build (`--no-default-features`) leaves out the tests that need the implicit or
+// collision features, and some helpers with them.
+#![cfg_attr(not(all(feature = "implicit", feature = "collision")), allow(unused))]
 
 use mote::report::{self, PROBLEMS};
-use mote::{BackwardEuler, ImplicitMidpoint, Integrator, Real, Rk4, SymplecticEuler};
+#[cfg(feature = "implicit")]
+use mote::{BackwardEuler, ImplicitMidpoint};
+use mote::{Integrator, Real, Rk4, SymplecticEuler};
 
 /// Something that makes a fresh integrator.
 type Make<'a> = &'a dyn Fn() -> Box<dyn Integrator>;
@@ -42,6 +47,7 @@ fn every_problem_builds_and_its_truth_is_verified() {
     assert!(report::problem("no such problem").is_none());
 }
 
+#[cfg(feature = "implicit")]
 /// Orders on the elastic pendulum (3D, gravity, reference solution), within 0.1.
 #[test]
 fn measured_orders_on_the_elastic_pendulum() {

@@ -1,13 +1,19 @@
 //! The spring law itself: Hooke's law per unit strain along the axis, third law, coincident
 //! endpoints (no direction, so no force and no NaN), and user forces whose Jacobian comes from
 //! finite differences or analytically give the same implicit step as the built-in spring.
+// The lean build (`--no-default-features`) leaves out the tests that need the implicit or
+// collision features, and some helpers with them.
+#![cfg_attr(not(all(feature = "implicit", feature = "collision")), allow(unused))]
 
 mod common;
+#[cfg(feature = "implicit")]
+use mote::{BackwardEuler, NewtonOptions};
 use mote::{
-    BackwardEuler, Coupling, Force, ForceError, Jacobian, Mat3, NewtonOptions, Particle, Real,
-    Scene, Simulation, Spring, SymplecticEuler, Vec3,
+    Coupling, Force, ForceError, Jacobian, Mat3, Particle, Real, Scene, Simulation, Spring,
+    SymplecticEuler, Vec3,
 };
 
+#[cfg(feature = "implicit")]
 #[test]
 fn coincident_endpoints_give_no_force_and_no_nan() {
     let mut scene = Scene::new();
@@ -103,6 +109,7 @@ fn two_bodies() -> Scene {
     scene
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn user_forces_match_the_built_in_spring_under_backward_euler() {
     let options = NewtonOptions {

@@ -1,12 +1,17 @@
 //! The stable-step estimate against the measured blow-up of the explicit methods: on the
 //! harmonic oscillator (exact: w dt = 2 for symplectic Euler and velocity Verlet, 2 sqrt(2)
 //! for RK4) and on cloth-32 (where w_max is estimated by power iteration).
+// The lean build (`--no-default-features`) leaves out the tests that need the implicit or
+// collision features, and some helpers with them.
+#![cfg_attr(not(all(feature = "implicit", feature = "collision")), allow(unused))]
 
 mod common;
 use common::Oscillator;
+#[cfg(feature = "implicit")]
+use mote::BackwardEuler;
 use mote::{
-    BackwardEuler, ForwardEuler, Integrator, Real, Rk4, Scene, Simulation, SymplecticEuler,
-    VelocityVerlet, problems,
+    ForwardEuler, Integrator, Real, Rk4, Scene, Simulation, SymplecticEuler, VelocityVerlet,
+    problems,
 };
 
 /// Whether `steps` steps of `dt` stay bounded: the energy never exceeds `growth` times its
@@ -43,6 +48,7 @@ fn explicit_methods() -> Vec<Maker> {
     ]
 }
 
+#[cfg(feature = "implicit")]
 /// On the oscillator the estimate is exact: stable 2% below it, unstable 2% above.
 #[test]
 fn oscillator_blows_up_at_the_estimated_step() {
@@ -87,6 +93,7 @@ fn cloth_32_blows_up_near_the_estimated_step() {
     }
 }
 
+#[cfg(feature = "implicit")]
 /// A simulation asked to refuse unstable steps refuses an explicit step above the estimate
 /// (naming it), takes one below it, and lets implicit integrators take any step; the energy
 /// guard stops a blow-up as a typed error with the state kept.

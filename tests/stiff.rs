@@ -3,9 +3,11 @@
 //! returns a typed `Diverged` error and leaves the last good state in place. A hanging stiff
 //! chain at rest starts Newton at round-off level and must still converge (round-off floor).
 
-use mote::{
-    BackwardEuler, ForwardEuler, ImplicitMidpoint, Integrator, Simulation, StepError, problems,
-};
+#![cfg(feature = "implicit")]
+
+#[cfg(feature = "implicit")]
+use mote::{BackwardEuler, ImplicitMidpoint};
+use mote::{ForwardEuler, Integrator, Simulation, StepError, problems};
 
 const N: usize = 20;
 const K: f64 = 1e8;

@@ -1,13 +1,15 @@
 //! Work counters: a scene does only the work it needs. Explicit methods assemble no Jacobian
 //! and factorise nothing; backward Euler on a spring-free scene solves a block-diagonal
 //! system without faer (0 factorisations); springs bring the sparse Cholesky in.
+// The lean build (`--no-default-features`) leaves out the tests that need the implicit or
+// collision features, and some helpers with them.
+#![cfg_attr(not(all(feature = "implicit", feature = "collision")), allow(unused))]
 
 mod common;
 use common::{Oscillator, integrator};
-use mote::{
-    BackwardEuler, ImplicitMidpoint, LinearSolver, NewtonOptions, Particle, Scene, Simulation,
-    StepStats, Vec3, problems,
-};
+#[cfg(feature = "implicit")]
+use mote::{BackwardEuler, ImplicitMidpoint, LinearSolver, NewtonOptions};
+use mote::{Particle, Scene, Simulation, StepStats, Vec3, problems};
 
 fn first_two_steps(scene: Scene, name: &str) -> (StepStats, StepStats) {
     let mut sim = Simulation::with_boxed(scene, integrator(name));
@@ -51,6 +53,7 @@ fn velocity_verlet_recomputes_the_force_after_the_state_is_edited() {
     assert_eq!(sim.step(0.01).unwrap().force_evaluations, 2);
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn implicit_step_without_springs_needs_no_factorisation() {
     let mut scene = Scene::new();
@@ -70,6 +73,7 @@ fn implicit_step_without_springs_needs_no_factorisation() {
     }
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn implicit_step_with_springs_factorises_once_per_newton_iteration() {
     let scene = problems::cloth(8, 1e3).unwrap();
@@ -107,6 +111,7 @@ fn implicit_step_with_springs_factorises_once_per_newton_iteration() {
     assert!(stats.linear_iterations > 0 && stats.converged);
 }
 
+#[cfg(feature = "implicit")]
 #[test]
 fn conjugate_gradients_and_cholesky_give_the_same_step() {
     let scene = problems::cloth(8, 1e3).unwrap();
@@ -136,6 +141,7 @@ fn conjugate_gradients_and_cholesky_give_the_same_step() {
     assert!(difference < 1e-9, "{difference:e} m apart");
 }
 
+#[cfg(all(feature = "implicit", feature = "collision"))]
 /// A scene without colliders makes no collision query; with one, every free particle makes
 /// one query per step and collider while nothing is hit (pinned particles none).
 #[test]

@@ -1,10 +1,7 @@
 //! Exact solutions and scene builders shared by the integration tests.
 #![allow(dead_code)]
 
-use mote::{
-    BackwardEuler, ForwardEuler, ImplicitMidpoint, Integrator, Particle, Real, Rk4, Scene,
-    Simulation, Spring, SymplecticEuler, Vec3, VelocityVerlet,
-};
+use mote::{Integrator, Particle, Real, Scene, Simulation, Spring, Vec3};
 
 /// One particle of mass `m` on a spring of Hooke constant `k/l` to a pinned anchor at the
 /// origin, along x, released from rest at `x0` from its rest length `l`. Angular frequency
@@ -60,27 +57,16 @@ impl Oscillator {
     }
 }
 
-/// The integrators by name, with default options.
+/// The integrator called `name` in the registry ([`mote::integrate::INTEGRATORS`]), with
+/// default options.
 pub fn integrator(name: &str) -> Box<dyn Integrator> {
-    match name {
-        "forward_euler" => Box::new(ForwardEuler::new()),
-        "symplectic_euler" => Box::new(SymplecticEuler::new()),
-        "velocity_verlet" => Box::new(VelocityVerlet::new()),
-        "rk4" => Box::new(Rk4::new()),
-        "backward_euler" => Box::new(BackwardEuler::default()),
-        "implicit_midpoint" => Box::new(ImplicitMidpoint::default()),
-        other => panic!("unknown integrator {other}"),
-    }
+    mote::integrate::by_name(name).unwrap_or_else(|| panic!("unknown integrator {name}"))
 }
 
-pub const ALL: [&str; 6] = [
-    "forward_euler",
-    "symplectic_euler",
-    "velocity_verlet",
-    "rk4",
-    "backward_euler",
-    "implicit_midpoint",
-];
+/// The names of every integrator of this build.
+pub fn all() -> impl Iterator<Item = &'static str> {
+    mote::integrate::INTEGRATORS.iter().map(|i| i.name)
+}
 
 /// Runs `scene` to time `t_end` with `steps` steps and returns the simulation.
 pub fn run(scene: Scene, name: &str, t_end: Real, steps: u64) -> Simulation {

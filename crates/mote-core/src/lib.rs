@@ -32,12 +32,15 @@
 
 #![warn(missing_docs)]
 
+#[cfg(feature = "collision")]
 pub mod collision;
+#[cfg(feature = "collision")]
 pub(crate) mod contact;
 pub mod diagnostics;
 pub mod error;
 pub mod forces;
 pub mod integrate;
+#[cfg(feature = "implicit")]
 pub(crate) mod linsolve;
 pub mod math;
 pub mod problems;
@@ -48,14 +51,14 @@ pub mod stability;
 pub mod state;
 pub mod stats;
 
+#[cfg(feature = "collision")]
 pub use collision::{Collider, Material, Response, Shape, ShapeError};
 pub use diagnostics::Energy;
 pub use error::{ForceError, Quantity, SceneError, StepError};
 pub use forces::{Coupling, Force, Jacobian};
-pub use integrate::{
-    BackwardEuler, ForwardEuler, Hessian, ImplicitMidpoint, Integrator, LinearSolver,
-    NewtonOptions, Rk4, SymplecticEuler, VelocityVerlet,
-};
+#[cfg(feature = "implicit")]
+pub use integrate::{BackwardEuler, Hessian, ImplicitMidpoint, LinearSolver, NewtonOptions};
+pub use integrate::{ForwardEuler, Integrator, Rk4, SymplecticEuler, VelocityVerlet};
 pub use math::{Mat3, Real, Vec3};
 pub use scene::{Particle, Scene, Spring};
 pub use simulation::{Simulation, StabilityCheck};

@@ -1,5 +1,6 @@
 //! Ready-made scenes used by the examples, tests and benchmarks, defined once.
 
+#[cfg(feature = "collision")]
 use crate::collision::{Collider, Material, Shape};
 use crate::error::SceneError;
 use crate::math::{Real, Vec3};
@@ -46,6 +47,7 @@ pub const SPHERE_RADIUS: Real = 0.2;
 /// sphere resting on the ground.
 pub const SPHERE_CENTRE: Vec3 = Vec3::new(0.5, 0.2, 0.5);
 
+#[cfg(feature = "collision")]
 /// cloth-N without its pins, falling on a sphere (radius [`SPHERE_RADIUS`], centre
 /// [`SPHERE_CENTRE`], inelastic, friction 0.5) that stands on the ground (the plane y = 0,
 /// inelastic, friction 0.5): collider 0 is the sphere, collider 1 the ground.

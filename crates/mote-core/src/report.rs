@@ -8,6 +8,7 @@
 
 use std::time::{Duration, Instant};
 
+#[cfg(feature = "collision")]
 use crate::collision::{Collider, Material, Shape};
 use crate::error::StepError;
 use crate::integrate::{Integrator, Rk4};
@@ -17,12 +18,14 @@ use crate::scene::{Particle, Scene, Spring};
 use crate::simulation::{Simulation, StabilityCheck};
 
 /// The names of the built-in problems, in report order.
-pub const PROBLEMS: [&str; 7] = [
+/// (The bouncing ball needs the `collision` feature.)
+pub const PROBLEMS: &[&str] = &[
     "harmonic",
     "damped",
     "projectile",
     "elastic_pendulum",
     "stiff_chain",
+    #[cfg(feature = "collision")]
     "bouncing_ball",
     "cloth",
 ];
@@ -98,8 +101,10 @@ fn projectile_exact(t: Real) -> Vec<Vec3> {
 }
 
 /// Bouncing ball: dropped from 1 m on the ground with restitution 0.8.
+#[cfg(feature = "collision")]
 const BOUNCE_E: Real = 0.8;
 
+#[cfg(feature = "collision")]
 fn bouncing_exact(t: Real) -> Vec<Vec3> {
     let g = GRAVITY.norm();
     let t1 = (2.0 / g).sqrt();
@@ -187,6 +192,7 @@ pub fn problem(name: &str) -> Option<Problem> {
                 ..p("stiff_chain", scene, 2.0, sag, false, None)
             }
         }
+        #[cfg(feature = "collision")]
         "bouncing_ball" => {
             let mut scene = Scene::new();
             scene.set_gravity(GRAVITY).expect("finite");

@@ -5,6 +5,7 @@
 
 use std::sync::Arc;
 
+#[cfg(feature = "collision")]
 use crate::collision::Collider;
 use crate::error::{Quantity, SceneError};
 use crate::forces::spring::Link;
@@ -135,6 +136,7 @@ pub(crate) struct Layout {
     free: usize,
     springs: usize,
     forces: usize,
+    #[cfg(feature = "collision")]
     colliders: usize,
 }
 
@@ -165,6 +167,7 @@ pub struct Scene {
     own_radius: Vec<Option<Real>>,
     /// Collision radius of particles without their own.
     default_radius: Real,
+    #[cfg(feature = "collision")]
     colliders: Vec<Collider>,
     /// Number of particles that are not pinned.
     free: usize,
@@ -190,6 +193,7 @@ impl Scene {
             forces: Vec::new(),
             own_radius: Vec::new(),
             default_radius: 0.0,
+            #[cfg(feature = "collision")]
             colliders: Vec::new(),
             free: 0,
         }
@@ -369,6 +373,7 @@ impl Scene {
         Ok(())
     }
 
+    #[cfg(feature = "collision")]
     /// Adds a collider and returns its index.
     ///
     /// ```
@@ -385,6 +390,7 @@ impl Scene {
         Ok(self.add_colliders([collider])?.start)
     }
 
+    #[cfg(feature = "collision")]
     /// Adds colliders, all or none: if one is invalid the scene is unchanged.
     /// Returns the range of their indices.
     pub fn add_colliders(
@@ -400,11 +406,13 @@ impl Scene {
         Ok(start..self.colliders.len())
     }
 
+    #[cfg(feature = "collision")]
     /// The colliders.
     pub fn colliders(&self) -> &[Collider] {
         &self.colliders
     }
 
+    #[cfg(feature = "collision")]
     /// Number of colliders.
     pub fn collider_count(&self) -> usize {
         self.colliders.len()
@@ -497,6 +505,7 @@ impl Scene {
             free: self.free,
             springs: self.links.len(),
             forces: self.forces.len(),
+            #[cfg(feature = "collision")]
             colliders: self.colliders.len(),
         }
     }

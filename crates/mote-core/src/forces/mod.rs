@@ -3,6 +3,7 @@
 //! differences). Nothing here knows a scene: the sums over a scene's forces are the
 //! integrators' (`integrate::forces`).
 
+#[cfg(feature = "implicit")]
 pub(crate) mod jacobian;
 pub(crate) mod spring;
 
@@ -84,6 +85,7 @@ pub struct Jacobian<'a> {
 
 /// One block pair of a force Jacobian: `df_i/dx_j` and `df_i/dv_j`.
 #[derive(Debug, Clone, Copy)]
+#[cfg_attr(not(feature = "implicit"), allow(dead_code))]
 pub(crate) struct JacobianBlock {
     pub i: usize,
     pub j: usize,

@@ -20,6 +20,7 @@ pub(crate) struct SpringEval {
     /// Unit direction `u = d/|d|`, `d = x_a - x_b`.
     pub u: Vec3,
     /// Current length `|d|` \[m\].
+    #[cfg_attr(not(feature = "implicit"), allow(dead_code))]
     pub len: Real,
     /// Elastic force on `a` \[N\] (`-f` on `b`).
     pub f_elastic: Vec3,
@@ -88,6 +89,7 @@ pub(crate) fn stiffness_at_tension(
 /// `f_a = -c (v_rel . u) u`, whose direction `u` turns with the positions:
 /// `G = (h^2 c/|d|) [sym(u (P v_rel)^T) + (v_rel . u) P]`, `P = I - u u^T`, applied to the
 /// relative displacement `delta` [m/s here: the Newton operator acts on velocities].
+#[cfg(feature = "implicit")]
 #[inline(always)]
 pub(crate) fn damper_position_product(
     link: &Link,

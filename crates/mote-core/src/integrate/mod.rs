@@ -7,18 +7,23 @@
 
 mod explicit;
 pub(crate) mod forces;
+#[cfg(feature = "implicit")]
 mod implicit;
+#[cfg(feature = "implicit")]
 mod newton;
 mod registry;
 
 pub use explicit::{ForwardEuler, Rk4, SymplecticEuler, VelocityVerlet};
+#[cfg(feature = "implicit")]
 pub use implicit::{BackwardEuler, ImplicitMidpoint};
+#[cfg(feature = "implicit")]
 pub use newton::{Hessian, LinearSolver, NewtonOptions};
 pub use registry::{INTEGRATORS, IntegratorInfo, by_name};
 
 use std::fmt;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+#[cfg(feature = "collision")]
 use crate::contact::{self, CollisionPass};
 use crate::error::StepError;
 use crate::math::Real;
@@ -88,6 +93,7 @@ pub(crate) fn check_step(scene: &Scene, state: &State, dt: Real) -> Result<(), S
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Prepared {
     layout: Option<Layout>,
+    #[cfg(feature = "collision")]
     collisions: CollisionPass,
 }
 
@@ -98,7 +104,10 @@ impl Prepared {
             return false;
         }
         self.layout = Some(scene.layout());
-        self.collisions = CollisionPass::new(scene.colliders());
+        #[cfg(feature = "collision")]
+        {
+            self.collisions = CollisionPass::new(scene.colliders());
+        }
         true
     }
 }
@@ -115,8 +124,16 @@ pub(crate) fn finish_step(
     stats: &mut StepStats,
 ) -> Result<bool, StepError> {
     check_finite(out)?;
-    let pass = &prepared.collisions;
-    Ok(!pass.is_empty() && contact::resolve(pass, scene, state, out, dt, stats))
+    #[cfg(feature = "collision")]
+    {
+        let pass = &prepared.collisions;
+        Ok(!pass.is_empty() && contact::resolve(pass, scene, state, out, dt, stats))
+    }
+    #[cfg(not(feature = "collision"))]
+    {
+        let _ = (prepared, scene, state, dt, stats);
+        Ok(false)
+    }
 }
 
 /// Fails with [`StepError::Diverged`] if `out` has a non-finite value.

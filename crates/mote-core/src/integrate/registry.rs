@@ -1,8 +1,8 @@
 //! The one list of integrators: the names Rust, Python, the tests and the reports use.
 
-use super::{
-    BackwardEuler, ForwardEuler, ImplicitMidpoint, Integrator, Rk4, SymplecticEuler, VelocityVerlet,
-};
+#[cfg(feature = "implicit")]
+use super::{BackwardEuler, ImplicitMidpoint};
+use super::{ForwardEuler, Integrator, Rk4, SymplecticEuler, VelocityVerlet};
 
 /// An integrator's entry in [`INTEGRATORS`].
 #[derive(Debug, Clone, Copy)]
@@ -17,7 +17,8 @@ pub struct IntegratorInfo {
     pub make: fn() -> Box<dyn Integrator>,
 }
 
-/// Every integrator of this build, explicit first, each with its default options.
+/// Every integrator of this build, explicit first, each with its default options (the
+/// implicit ones need the `implicit` feature).
 ///
 /// ```
 /// use mote_core::integrate::{INTEGRATORS, by_name};
@@ -50,12 +51,14 @@ pub const INTEGRATORS: &[IntegratorInfo] = &[
         implicit: false,
         make: || Box::new(Rk4::new()),
     },
+    #[cfg(feature = "implicit")]
     IntegratorInfo {
         name: "backward_euler",
         label: "backward Euler",
         implicit: true,
         make: || Box::new(BackwardEuler::default()),
     },
+    #[cfg(feature = "implicit")]
     IntegratorInfo {
         name: "implicit_midpoint",
         label: "implicit midpoint",
