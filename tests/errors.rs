@@ -243,6 +243,30 @@ fn a_state_of_the_wrong_size_is_refused() {
     assert!(sim.set_state(other).is_err());
 }
 
+/// A state with a non-finite time, position or velocity is refused by name, and the
+/// simulation keeps the state it had.
+#[test]
+fn a_non_finite_state_is_refused() {
+    let scene = Oscillator::UNIT.scene();
+    let mut sim = Simulation::new(scene.clone(), ForwardEuler::new());
+    let mut bad = scene.initial_state();
+    bad.velocities_mut()[1].z = Real::NAN;
+    assert!(matches!(
+        sim.set_state(bad),
+        Err(StepError::InvalidState {
+            particle: 1,
+            quantity: Quantity::Velocity
+        })
+    ));
+    let mut late = scene.initial_state();
+    late.set_time(Real::INFINITY);
+    assert!(matches!(
+        sim.set_state(late),
+        Err(StepError::InvalidTime { time }) if time == Real::INFINITY
+    ));
+    assert_eq!(sim.state(), &scene.initial_state());
+}
+
 #[cfg(feature = "implicit")]
 #[test]
 fn newton_that_runs_out_of_iterations_is_reported() {

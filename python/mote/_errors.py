@@ -18,20 +18,26 @@ class SceneError(MoteError, ValueError):
     """A scene description was refused (the scene is left unchanged).
 
     The message names the particle, spring or collider and the value,
-    e.g. ``springs[12]: rest length must be finite and > 0, got 0.0``.
+    e.g. ``springs[12]: rest length must be finite and > 0, got 0.0``; the attributes are
+    the fields of the Rust ``SceneError`` variant (``spring``, ``rest_length``, ...).
     """
 
 
 class ShapeError(SceneError):
-    """A collider shape was refused (non-finite or non-positive size, bad mesh, ...)."""
+    """A collider shape was refused (non-finite or non-positive size, bad mesh, ...).
+
+    Attributes: the fields of the Rust ``ShapeError`` variant (``shape``, ``parameter``,
+    ``value``, ...)."""
 
 
 class StateError(MoteError, ValueError):
-    """A state does not fit the simulation (wrong particle count, non-finite values)."""
+    """A state does not fit the simulation. Attributes: ``scene_particles`` and
+    ``state_particles`` for a wrong particle count, ``particle`` and ``quantity`` for a
+    non-finite position or velocity, ``time`` for a non-finite time."""
 
 
 class TimeStepError(MoteError, ValueError):
-    """The time step is not finite and positive."""
+    """The time step is not finite and positive. Attribute: ``dt``."""
 
 
 class DivergenceError(MoteError, RuntimeError):
@@ -39,7 +45,8 @@ class DivergenceError(MoteError, RuntimeError):
     than the guard factor; the state is the one before the step.
 
     Attributes: ``step``; for a non-finite value ``particle`` and ``quantity``
-    (``"position"``, ``"velocity"`` or ``"force"``); for energy growth ``ratio``.
+    (``"position"``, ``"velocity"`` or ``"force"``); for energy growth ``ratio`` and
+    ``factor``.
     """
 
 
@@ -52,7 +59,8 @@ class ConvergenceError(MoteError, RuntimeError):
 
 class StabilityError(MoteError, ValueError):
     """An explicit integrator was given a step above the scene's stable step, and the
-    simulation was made with ``stability="refuse"``. Attributes: ``dt``, ``stable_dt``."""
+    simulation was made with ``stability="refuse"``. Attributes: ``dt``, ``stable_dt``,
+    ``integrator``."""
 
 
 class StabilityWarning(UserWarning):

@@ -84,6 +84,34 @@ def test_input_state_and_time_step_errors():
         sim.set_state(mote.State(0.0, np.zeros((1, 3)), np.zeros((1, 3))))
 
 
+def test_exceptions_carry_the_fields_of_their_rust_variant():
+    scene = two_particles()
+    with pytest.raises(mote.SceneError) as info:
+        scene.add_springs([[0, 1]], stiffness=-2.0)
+    assert (info.value.spring, info.value.stiffness) == (0, -2.0)
+    with pytest.raises(mote.SceneError) as info:
+        scene.add_springs([[0, 5]], stiffness=1.0)
+    assert (info.value.spring, info.value.particle, info.value.particle_count) == (0, 5, 2)
+    with pytest.raises(mote.ShapeError) as info:
+        mote.Sphere(-1.0)
+    assert (info.value.shape, info.value.parameter, info.value.value) == ("sphere", "radius", -1.0)
+    sim = mote.Simulation(scene, "rk4")
+    with pytest.raises(mote.TimeStepError) as info:
+        sim.step(-1.0)
+    assert info.value.dt == -1.0
+    with pytest.raises(mote.StateError) as info:
+        sim.set_state(mote.State(0.0, np.zeros((1, 3)), np.zeros((1, 3))))
+    assert (info.value.scene_particles, info.value.state_particles) == (2, 1)
+    bad = np.zeros((2, 3))
+    bad[1, 2] = np.nan
+    with pytest.raises(mote.StateError) as info:
+        sim.set_state(mote.State(0.0, np.zeros((2, 3)), bad))
+    assert (info.value.particle, info.value.quantity) == (1, "velocity")
+    with pytest.raises(mote.StateError) as info:
+        sim.set_state(mote.State(np.inf, np.zeros((2, 3)), np.zeros((2, 3))))
+    assert info.value.time == np.inf
+
+
 def test_divergence_names_the_step_and_the_particle():
     scene = oscillator(k=1e30)
     sim = mote.Simulation(scene, "forward_euler")

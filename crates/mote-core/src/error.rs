@@ -1,7 +1,8 @@
 //! Typed errors: what went wrong and where.
 //!
 //! [`SceneError`] refuses an invalid scene when it is built (the scene is left as it was);
-//! [`StepError`] reports a step that could not be taken (the state is left as it was).
+//! [`ShapeError`] refuses a collider shape; [`StepError`] reports a step that could not be
+//! taken (the state is left as it was). Every error of the engine is here.
 
 use std::fmt;
 
@@ -29,9 +30,12 @@ impl fmt::Display for Quantity {
 }
 
 /// A scene description was refused. Each variant names the culprit.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
     /// A particle's mass is negative, zero or not finite (pin the particle to make it immovable).
+    #[error(
+        "particles[{particle}]: mass must be finite and > 0 (pin the particle instead), got {mass}"
+    )]
     InvalidMass {
         /// Index the particle has (or would have had).
         particle: usize,
@@ -39,6 +43,7 @@ pub enum SceneError {
         mass: Real,
     },
     /// A particle's position or velocity has a non-finite component.
+    #[error("particles[{particle}]: {quantity} is not finite")]
     NonFiniteParticle {
         /// Index the particle has (or would have had).
         particle: usize,
@@ -46,6 +51,7 @@ pub enum SceneError {
         quantity: Quantity,
     },
     /// A particle index does not exist in the scene.
+    #[error("particle index {particle} out of range (the scene has {particle_count} particles)")]
     ParticleOutOfRange {
         /// The index given.
         particle: usize,
@@ -53,6 +59,9 @@ pub enum SceneError {
         particle_count: usize,
     },
     /// A spring endpoint does not exist.
+    #[error(
+        "springs[{spring}]: endpoint {particle} out of range (the scene has {particle_count} particles)"
+    )]
     SpringEndpointOutOfRange {
         /// Index the spring has (or would have had).
         spring: usize,
@@ -62,6 +71,7 @@ pub enum SceneError {
         particle_count: usize,
     },
     /// A spring joins a particle to itself.
+    #[error("springs[{spring}]: joins particle {particle} to itself")]
     SpringToItself {
         /// Index the spring has (or would have had).
         spring: usize,
@@ -70,6 +80,7 @@ pub enum SceneError {
     },
     /// A spring's rest length is not a finite positive number (also when the default rest
     /// length, the initial distance, is zero).
+    #[error("springs[{spring}]: rest length must be finite and > 0, got {rest_length}")]
     InvalidRestLength {
         /// Index the spring has (or would have had).
         spring: usize,
@@ -77,6 +88,7 @@ pub enum SceneError {
         rest_length: Real,
     },
     /// A spring's stiffness is negative or not finite.
+    #[error("springs[{spring}]: stiffness must be finite and >= 0, got {stiffness}")]
     InvalidStiffness {
         /// Index the spring has (or would have had).
         spring: usize,
@@ -84,6 +96,7 @@ pub enum SceneError {
         stiffness: Real,
     },
     /// A spring's damping coefficient is negative or not finite.
+    #[error("springs[{spring}]: damping must be finite and >= 0, got {damping}")]
     InvalidDamping {
         /// Index the spring has (or would have had).
         spring: usize,
@@ -91,6 +104,7 @@ pub enum SceneError {
         damping: Real,
     },
     /// A scene-wide parameter is invalid (non-finite gravity, negative drag, …).
+    #[error("{name}: invalid value {value}")]
     InvalidParameter {
         /// Name of the parameter.
         name: &'static str,
@@ -98,6 +112,7 @@ pub enum SceneError {
         value: Real,
     },
     /// A particle's radius is negative or not finite.
+    #[error("particles[{particle}]: radius must be finite and >= 0, got {radius}")]
     InvalidRadius {
         /// Index the particle has (or would have had).
         particle: usize,
@@ -106,6 +121,7 @@ pub enum SceneError {
     },
     /// A collider's placement, motion or material is invalid (restitution outside \[0, 1\],
     /// negative friction, a non-finite position or velocity).
+    #[error("colliders[{collider}]: {parameter} {}, got {value}", collider_rule(.parameter))]
     InvalidCollider {
         /// Index the collider has (or would have had).
         collider: usize,
@@ -115,6 +131,9 @@ pub enum SceneError {
         value: Real,
     },
     /// A user force declared a coupling with a particle that does not exist.
+    #[error(
+        "forces[{force}]: couples particle {particle}, out of range (the scene has {particle_count} particles)"
+    )]
     ForceParticleOutOfRange {
         /// Index of the user force.
         force: usize,
@@ -125,94 +144,22 @@ pub enum SceneError {
     },
 }
 
-impl fmt::Display for SceneError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            SceneError::InvalidMass { particle, mass } => write!(
-                f,
-                "particles[{particle}]: mass must be finite and > 0 (pin the particle instead), got {mass}"
-            ),
-            SceneError::NonFiniteParticle { particle, quantity } => {
-                write!(f, "particles[{particle}]: {quantity} is not finite")
-            }
-            SceneError::ParticleOutOfRange {
-                particle,
-                particle_count,
-            } => write!(
-                f,
-                "particle index {particle} out of range (the scene has {particle_count} particles)"
-            ),
-            SceneError::SpringEndpointOutOfRange {
-                spring,
-                particle,
-                particle_count,
-            } => write!(
-                f,
-                "springs[{spring}]: endpoint {particle} out of range (the scene has {particle_count} particles)"
-            ),
-            SceneError::SpringToItself { spring, particle } => {
-                write!(f, "springs[{spring}]: joins particle {particle} to itself")
-            }
-            SceneError::InvalidRestLength {
-                spring,
-                rest_length,
-            } => write!(
-                f,
-                "springs[{spring}]: rest length must be finite and > 0, got {rest_length}"
-            ),
-            SceneError::InvalidStiffness { spring, stiffness } => write!(
-                f,
-                "springs[{spring}]: stiffness must be finite and >= 0, got {stiffness}"
-            ),
-            SceneError::InvalidDamping { spring, damping } => write!(
-                f,
-                "springs[{spring}]: damping must be finite and >= 0, got {damping}"
-            ),
-            SceneError::InvalidParameter { name, value } => {
-                write!(f, "{name}: invalid value {value}")
-            }
-            SceneError::InvalidRadius { particle, radius } => write!(
-                f,
-                "particles[{particle}]: radius must be finite and >= 0, got {radius}"
-            ),
-            SceneError::InvalidCollider {
-                collider,
-                parameter,
-                value,
-            } => {
-                let rule = match parameter {
-                    "restitution" => "must be in [0, 1]",
-                    "friction" => "must be finite and >= 0",
-                    _ => "must be finite",
-                };
-                write!(f, "colliders[{collider}]: {parameter} {rule}, got {value}")
-            }
-            SceneError::ForceParticleOutOfRange {
-                force,
-                particle,
-                particle_count,
-            } => write!(
-                f,
-                "forces[{force}]: couples particle {particle}, out of range (the scene has {particle_count} particles)"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for SceneError {}
-
 /// The error a user force returns; it is passed through unchanged in [`StepError::Force`].
 pub type ForceError = Box<dyn std::error::Error + Send + Sync>;
 
 /// A step could not be taken. The state given to the step is unchanged.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum StepError {
     /// The step size is not a finite positive number.
+    #[error("dt: time step must be finite and > 0, got {dt}")]
     InvalidTimeStep {
         /// The step size given \[s\].
         dt: Real,
     },
     /// The step produced a non-finite value: the method is unstable at this step size.
+    #[error(
+        "step {step} diverged: particles[{particle}] {quantity} is not finite (reduce dt or use an implicit integrator)"
+    )]
     Diverged {
         /// The step that failed (1 for the first step from the initial state).
         step: u64,
@@ -222,6 +169,9 @@ pub enum StepError {
         quantity: Quantity,
     },
     /// Newton's method did not reach its tolerance within its iteration budget.
+    #[error(
+        "step {step}: Newton did not converge in {iterations} iterations (residual {residual:e} m/s)"
+    )]
     NewtonDidNotConverge {
         /// The step that failed.
         step: u64,
@@ -231,14 +181,30 @@ pub enum StepError {
         residual: Real,
     },
     /// The state does not fit the scene (particle count differs).
+    #[error("state has {state_particles} particles but the scene has {scene_particles}")]
     StateMismatch {
         /// Particles in the scene.
         scene_particles: usize,
         /// Particles in the state.
         state_particles: usize,
     },
+    /// A state given to the simulation has a non-finite position or velocity.
+    #[error("state: particles[{particle}] {quantity} is not finite")]
+    InvalidState {
+        /// The first particle with a non-finite value.
+        particle: usize,
+        /// Which quantity is not finite.
+        quantity: Quantity,
+    },
+    /// A state given to the simulation has a non-finite time.
+    #[error("state: time must be finite, got {time}")]
+    InvalidTime {
+        /// The time given \[s\].
+        time: Real,
+    },
     /// An explicit integrator was given a step above the scene's stable step and the
     /// simulation was asked to refuse such steps ([`crate::StabilityCheck::Refuse`]).
+    #[error("{}", unstable_message(.dt, .stable_dt, .integrator))]
     UnstableStep {
         /// The step given \[s\].
         dt: Real,
@@ -249,6 +215,9 @@ pub enum StepError {
     },
     /// The energy grew by more than the simulation's guard factor in one step
     /// ([`crate::Simulation::set_energy_guard`]); the state is the one before the step.
+    #[error(
+        "step {step} diverged: the energy grew {ratio:e} times in one step (the guard allows {factor}); reduce dt or use an implicit integrator"
+    )]
     EnergyGrowth {
         /// The step that failed.
         step: u64,
@@ -258,84 +227,89 @@ pub enum StepError {
         factor: Real,
     },
     /// A user force returned an error; it is passed through unchanged.
+    #[error("step {step}: forces[{force}] failed: {source}")]
     Force {
         /// The step that failed.
         step: u64,
         /// Index of the user force in the scene.
         force: usize,
         /// The error the force returned.
+        #[source]
         source: ForceError,
     },
 }
 
-impl fmt::Display for StepError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            StepError::InvalidTimeStep { dt } => {
-                write!(f, "dt: time step must be finite and > 0, got {dt}")
-            }
-            StepError::Diverged {
-                step,
-                particle,
-                quantity,
-            } => write!(
-                f,
-                "step {step} diverged: particles[{particle}] {quantity} is not finite (reduce dt or use an implicit integrator)"
-            ),
-            StepError::NewtonDidNotConverge {
-                step,
-                iterations,
-                residual,
-            } => write!(
-                f,
-                "step {step}: Newton did not converge in {iterations} iterations (residual {residual:e} m/s)"
-            ),
-            StepError::UnstableStep {
-                dt,
-                stable_dt,
-                integrator,
-            } => {
-                if *stable_dt == 0.0 {
-                    write!(
-                        f,
-                        "dt = {dt:e} s: {integrator} gains energy at every step on this scene's undamped oscillations; use an implicit integrator (backward Euler, implicit midpoint)"
-                    )
-                } else {
-                    write!(
-                        f,
-                        "dt = {dt:e} s is above the largest stable step of {integrator} for this scene, about {stable_dt:e} s: take a smaller step or an implicit integrator (backward Euler, implicit midpoint)"
-                    )
-                }
-            }
-            StepError::EnergyGrowth {
-                step,
-                ratio,
-                factor,
-            } => write!(
-                f,
-                "step {step} diverged: the energy grew {ratio:e} times in one step (the guard allows {factor}); reduce dt or use an implicit integrator"
-            ),
-            StepError::StateMismatch {
-                scene_particles,
-                state_particles,
-            } => write!(
-                f,
-                "state has {state_particles} particles but the scene has {scene_particles}"
-            ),
-            StepError::Force {
-                step,
-                force,
-                source,
-            } => write!(f, "step {step}: forces[{force}] failed: {source}"),
-        }
+/// A shape was refused when built. Each variant names the shape and the culprit.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ShapeError {
+    /// A parameter is not finite.
+    #[error("{shape}: {parameter} is not finite")]
+    NonFinite {
+        /// The shape (`"sphere"`, `"box"`, …).
+        shape: &'static str,
+        /// The parameter (`"radius"`, `"vertices[3]"`, …).
+        parameter: String,
+    },
+    /// A length that must be positive is not.
+    #[error("{shape}: {parameter} must be > 0, got {value}")]
+    NotPositive {
+        /// The shape.
+        shape: &'static str,
+        /// The parameter.
+        parameter: &'static str,
+        /// The value given \[m\].
+        value: Real,
+    },
+    /// A triangle refers to a vertex that does not exist.
+    #[error(
+        "triangle mesh: triangles[{triangle}] refers to vertex {index}, but there are {vertex_count} vertices"
+    )]
+    IndexOutOfRange {
+        /// The triangle.
+        triangle: usize,
+        /// The vertex index given.
+        index: usize,
+        /// Number of vertices.
+        vertex_count: usize,
+    },
+    /// The geometry cannot make the shape: no triangles, a triangle of zero area, fewer than
+    /// four points not all in one plane for a convex hull, a height field smaller than 2x2, a
+    /// compound with no parts, an inconsistently oriented closed mesh, ….
+    #[error("{shape}: {reason}")]
+    Degenerate {
+        /// The shape.
+        shape: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// An OBJ file could not be read.
+    #[error("OBJ file {path}: {reason}")]
+    Obj {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+/// What a collider parameter must be, for [`SceneError::InvalidCollider`].
+fn collider_rule(parameter: &str) -> &'static str {
+    match parameter {
+        "restitution" => "must be in [0, 1]",
+        "friction" => "must be finite and >= 0",
+        _ => "must be finite",
     }
 }
 
-impl std::error::Error for StepError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            StepError::Force { source, .. } => Some(source.as_ref()),
-            _ => None,
-        }
+/// The message of [`StepError::UnstableStep`].
+fn unstable_message(dt: &Real, stable_dt: &Real, integrator: &str) -> String {
+    if *stable_dt == 0.0 {
+        format!(
+            "dt = {dt:e} s: {integrator} gains energy at every step on this scene's undamped oscillations; use an implicit integrator (backward Euler, implicit midpoint)"
+        )
+    } else {
+        format!(
+            "dt = {dt:e} s is above the largest stable step of {integrator} for this scene, about {stable_dt:e} s: take a smaller step or an implicit integrator (backward Euler, implicit midpoint)"
+        )
     }
 }

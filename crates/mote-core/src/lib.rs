@@ -52,9 +52,9 @@ pub mod state;
 pub mod stats;
 
 #[cfg(feature = "collision")]
-pub use collision::{Collider, Material, Response, Shape, ShapeError};
+pub use collision::{Collider, Material, Response, Shape};
 pub use diagnostics::Energy;
-pub use error::{ForceError, Quantity, SceneError, StepError};
+pub use error::{ForceError, Quantity, SceneError, ShapeError, StepError};
 pub use forces::{Coupling, Force, Jacobian};
 #[cfg(feature = "implicit")]
 pub use integrate::{BackwardEuler, Hessian, ImplicitMidpoint, LinearSolver, NewtonOptions};

@@ -154,15 +154,15 @@ impl Simulation {
         &self.state
     }
 
-    /// Replaces the current state (e.g. to resume from a checkpoint).
+    /// Replaces the current state (e.g. to resume from a checkpoint); refuses a state that
+    /// does not fit the scene or has a non-finite time, position or velocity.
     pub fn set_state(&mut self, state: State) -> Result<(), StepError> {
         self.scene.check_state(&state)?;
+        if !state.time().is_finite() {
+            return Err(StepError::InvalidTime { time: state.time() });
+        }
         if let Some((particle, quantity)) = state.first_non_finite() {
-            return Err(StepError::Diverged {
-                step: state.step(),
-                particle,
-                quantity,
-            });
+            return Err(StepError::InvalidState { particle, quantity });
         }
         self.state = state;
         Ok(())

@@ -1,6 +1,6 @@
 //! Rust errors to Python exceptions (`mote._errors`), in one exhaustive match per error type.
 
-use mote_core::{SceneError, ShapeError, StepError};
+use mote_core::{Quantity, SceneError, ShapeError, StepError};
 use pyo3::prelude::*;
 
 use crate::force::PyCallbackError;
@@ -23,128 +23,215 @@ pub fn input(py: Python<'_>, message: String) -> PyErr {
     raise(py, "InputError", message, &[])
 }
 
-/// `StateError`.
-pub fn state(py: Python<'_>, message: String) -> PyErr {
-    raise(py, "StateError", message, &[])
+/// A Rust error field as a Python value.
+trait ToValue {
+    fn to_value(&self, py: Python<'_>) -> Py<PyAny>;
 }
 
-/// `SceneError`.
-pub fn scene(py: Python<'_>, e: SceneError) -> PyErr {
-    // Every variant is a refused scene description; the message names the culprit.
-    let message = e.to_string();
-    match e {
-        SceneError::InvalidMass { .. }
-        | SceneError::NonFiniteParticle { .. }
-        | SceneError::ParticleOutOfRange { .. }
-        | SceneError::SpringEndpointOutOfRange { .. }
-        | SceneError::SpringToItself { .. }
-        | SceneError::InvalidRestLength { .. }
-        | SceneError::InvalidStiffness { .. }
-        | SceneError::InvalidDamping { .. }
-        | SceneError::InvalidParameter { .. }
-        | SceneError::InvalidRadius { .. }
-        | SceneError::InvalidCollider { .. }
-        | SceneError::ForceParticleOutOfRange { .. } => raise(py, "SceneError", message, &[]),
+macro_rules! to_value {
+    ($($t:ty),*) => {$(
+        impl ToValue for $t {
+            fn to_value(&self, py: Python<'_>) -> Py<PyAny> {
+                self.clone()
+                    .into_pyobject(py)
+                    .map(|o| o.into_any().unbind())
+                    .unwrap_or_else(|_| py.None())
+            }
+        }
+    )*};
+}
+
+to_value!(usize, u64, f64, &'static str, String);
+
+impl ToValue for Quantity {
+    /// `"position"`, `"velocity"` or `"force"`.
+    fn to_value(&self, py: Python<'_>) -> Py<PyAny> {
+        self.to_string().to_value(py)
     }
 }
 
-/// `ShapeError`.
+/// `SceneError`, with the fields of its Rust variant as attributes.
+pub fn scene(py: Python<'_>, e: SceneError) -> PyErr {
+    let message = e.to_string();
+    let v = |x: &dyn ToValue| x.to_value(py);
+    let fields: Vec<(&str, Py<PyAny>)> = match &e {
+        SceneError::InvalidMass { particle, mass } => {
+            vec![("particle", v(particle)), ("mass", v(mass))]
+        }
+        SceneError::NonFiniteParticle { particle, quantity } => {
+            vec![("particle", v(particle)), ("quantity", v(quantity))]
+        }
+        SceneError::ParticleOutOfRange {
+            particle,
+            particle_count,
+        } => vec![
+            ("particle", v(particle)),
+            ("particle_count", v(particle_count)),
+        ],
+        SceneError::SpringEndpointOutOfRange {
+            spring,
+            particle,
+            particle_count,
+        } => vec![
+            ("spring", v(spring)),
+            ("particle", v(particle)),
+            ("particle_count", v(particle_count)),
+        ],
+        SceneError::SpringToItself { spring, particle } => {
+            vec![("spring", v(spring)), ("particle", v(particle))]
+        }
+        SceneError::InvalidRestLength {
+            spring,
+            rest_length,
+        } => vec![("spring", v(spring)), ("rest_length", v(rest_length))],
+        SceneError::InvalidStiffness { spring, stiffness } => {
+            vec![("spring", v(spring)), ("stiffness", v(stiffness))]
+        }
+        SceneError::InvalidDamping { spring, damping } => {
+            vec![("spring", v(spring)), ("damping", v(damping))]
+        }
+        SceneError::InvalidParameter { name, value } => {
+            vec![("name", v(name)), ("value", v(value))]
+        }
+        SceneError::InvalidRadius { particle, radius } => {
+            vec![("particle", v(particle)), ("radius", v(radius))]
+        }
+        SceneError::InvalidCollider {
+            collider,
+            parameter,
+            value,
+        } => vec![
+            ("collider", v(collider)),
+            ("parameter", v(parameter)),
+            ("value", v(value)),
+        ],
+        SceneError::ForceParticleOutOfRange {
+            force,
+            particle,
+            particle_count,
+        } => vec![
+            ("force", v(force)),
+            ("particle", v(particle)),
+            ("particle_count", v(particle_count)),
+        ],
+    };
+    raise(py, "SceneError", message, &fields)
+}
+
+/// `ShapeError`, with the fields of its Rust variant as attributes.
 pub fn shape(py: Python<'_>, e: ShapeError) -> PyErr {
     let message = e.to_string();
-    match e {
-        ShapeError::NonFinite { .. }
-        | ShapeError::NotPositive { .. }
-        | ShapeError::IndexOutOfRange { .. }
-        | ShapeError::Degenerate { .. }
-        | ShapeError::Obj { .. } => raise(py, "ShapeError", message, &[]),
-    }
+    let v = |x: &dyn ToValue| x.to_value(py);
+    let fields: Vec<(&str, Py<PyAny>)> = match &e {
+        ShapeError::NonFinite { shape, parameter } => {
+            vec![("shape", v(shape)), ("parameter", v(parameter))]
+        }
+        ShapeError::NotPositive {
+            shape,
+            parameter,
+            value,
+        } => vec![
+            ("shape", v(shape)),
+            ("parameter", v(parameter)),
+            ("value", v(value)),
+        ],
+        ShapeError::IndexOutOfRange {
+            triangle,
+            index,
+            vertex_count,
+        } => vec![
+            ("triangle", v(triangle)),
+            ("index", v(index)),
+            ("vertex_count", v(vertex_count)),
+        ],
+        ShapeError::Degenerate { shape, reason } => {
+            vec![("shape", v(shape)), ("reason", v(reason))]
+        }
+        ShapeError::Obj { path, reason } => vec![("path", v(path)), ("reason", v(reason))],
+    };
+    raise(py, "ShapeError", message, &fields)
 }
 
-/// The exception for a failed step; a Python force callback's own exception comes back as it
-/// was raised.
+/// The exception for a failed step, with the fields of its Rust variant as attributes; a
+/// Python force callback's own exception comes back as it was raised.
 pub fn step(py: Python<'_>, e: StepError) -> PyErr {
     let message = e.to_string();
-    let int = |v: u64| {
-        v.into_pyobject(py)
-            .map(|o| o.into_any().unbind())
-            .expect("int")
-    };
-    match e {
-        StepError::InvalidTimeStep { .. } => raise(py, "TimeStepError", message, &[]),
+    let v = |x: &dyn ToValue| x.to_value(py);
+    let (class, fields): (&str, Vec<(&str, Py<PyAny>)>) = match &e {
+        StepError::InvalidTimeStep { dt } => ("TimeStepError", vec![("dt", v(dt))]),
         StepError::Diverged {
             step,
             particle,
             quantity,
-        } => {
-            let quantity = quantity
-                .to_string()
-                .into_pyobject(py)
-                .expect("str")
-                .into_any()
-                .unbind();
-            raise(
-                py,
-                "DivergenceError",
-                message,
-                &[
-                    ("step", int(step)),
-                    ("particle", int(particle as u64)),
-                    ("quantity", quantity),
-                ],
-            )
-        }
+        } => (
+            "DivergenceError",
+            vec![
+                ("step", v(step)),
+                ("particle", v(particle)),
+                ("quantity", v(quantity)),
+            ],
+        ),
         StepError::NewtonDidNotConverge {
             step,
             iterations,
             residual,
-        } => {
-            let residual = residual
-                .into_pyobject(py)
-                .expect("float")
-                .into_any()
-                .unbind();
-            raise(
-                py,
-                "ConvergenceError",
-                message,
-                &[
-                    ("step", int(step)),
-                    ("iterations", int(iterations as u64)),
-                    ("residual", residual),
-                ],
-            )
-        }
-        StepError::StateMismatch { .. } => raise(py, "StateError", message, &[]),
-        StepError::UnstableStep { dt, stable_dt, .. } => {
-            let float = |v: f64| v.into_pyobject(py).expect("float").into_any().unbind();
-            raise(
-                py,
-                "StabilityError",
-                message,
-                &[("dt", float(dt)), ("stable_dt", float(stable_dt))],
-            )
-        }
-        StepError::EnergyGrowth { step, ratio, .. } => {
-            let ratio = ratio.into_pyobject(py).expect("float").into_any().unbind();
-            raise(
-                py,
-                "DivergenceError",
-                message,
-                &[("step", int(step)), ("ratio", ratio)],
-            )
-        }
-        StepError::Force {
+        } => (
+            "ConvergenceError",
+            vec![
+                ("step", v(step)),
+                ("iterations", v(iterations)),
+                ("residual", v(residual)),
+            ],
+        ),
+        StepError::StateMismatch {
+            scene_particles,
+            state_particles,
+        } => (
+            "StateError",
+            vec![
+                ("scene_particles", v(scene_particles)),
+                ("state_particles", v(state_particles)),
+            ],
+        ),
+        StepError::InvalidState { particle, quantity } => (
+            "StateError",
+            vec![("particle", v(particle)), ("quantity", v(quantity))],
+        ),
+        StepError::InvalidTime { time } => ("StateError", vec![("time", v(time))]),
+        StepError::UnstableStep {
+            dt,
+            stable_dt,
+            integrator,
+        } => (
+            "StabilityError",
+            vec![
+                ("dt", v(dt)),
+                ("stable_dt", v(stable_dt)),
+                ("integrator", v(integrator)),
+            ],
+        ),
+        StepError::EnergyGrowth {
             step,
-            force,
-            source,
-        } => match source.downcast::<PyCallbackError>() {
-            Ok(callback) => callback.0,
-            Err(source) => raise(
-                py,
-                "ForceError",
-                format!("step {step}: forces[{force}] failed: {source}"),
-                &[("step", int(step)), ("force", int(force as u64))],
-            ),
-        },
-    }
+            ratio,
+            factor,
+        } => (
+            "DivergenceError",
+            vec![
+                ("step", v(step)),
+                ("ratio", v(ratio)),
+                ("factor", v(factor)),
+            ],
+        ),
+        StepError::Force { step, force, .. } => {
+            let fields = vec![("step", v(step)), ("force", v(force))];
+            let StepError::Force { source, .. } = e else {
+                unreachable!("matched above")
+            };
+            return match source.downcast::<PyCallbackError>() {
+                Ok(callback) => callback.0,
+                Err(_) => raise(py, "ForceError", message, &fields),
+            };
+        }
+    };
+    raise(py, class, message, &fields)
 }

@@ -435,15 +435,7 @@ impl PySimulation {
     /// Replaces the current state (from `state()` or a `mote.State`).
     fn set_state(&mut self, py: Python<'_>, state: &Bound<'_, PyState>) -> PyResult<()> {
         let state = state.get().to_core();
-        self.sim.set_state(state).map_err(|e| match e {
-            mote_core::StepError::Diverged {
-                particle, quantity, ..
-            } => errors::state(
-                py,
-                format!("state: particles[{particle}] {quantity} is not finite"),
-            ),
-            other => errors::step(py, other),
-        })
+        self.sim.set_state(state).map_err(|e| errors::step(py, e))
     }
 
     /// Energy of the current state [J]: kinetic, gravitational, spring and total.

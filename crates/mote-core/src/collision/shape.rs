@@ -8,80 +8,8 @@ use parry3d_f64::query::Ray;
 use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 use parry3d_f64::utils::Array2;
 
+pub use crate::error::ShapeError;
 use crate::math::{Real, Vec3};
-
-/// A shape was refused when built. Each variant names the shape and the culprit.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ShapeError {
-    /// A parameter is not finite.
-    NonFinite {
-        /// The shape (`"sphere"`, `"box"`, …).
-        shape: &'static str,
-        /// The parameter (`"radius"`, `"vertices[3]"`, …).
-        parameter: String,
-    },
-    /// A length that must be positive is not.
-    NotPositive {
-        /// The shape.
-        shape: &'static str,
-        /// The parameter.
-        parameter: &'static str,
-        /// The value given \[m\].
-        value: Real,
-    },
-    /// A triangle refers to a vertex that does not exist.
-    IndexOutOfRange {
-        /// The triangle.
-        triangle: usize,
-        /// The vertex index given.
-        index: usize,
-        /// Number of vertices.
-        vertex_count: usize,
-    },
-    /// The geometry cannot make the shape: no triangles, a triangle of zero area, fewer than
-    /// four points not all in one plane for a convex hull, a height field smaller than 2x2, a
-    /// compound with no parts, an inconsistently oriented closed mesh, ….
-    Degenerate {
-        /// The shape.
-        shape: &'static str,
-        /// What is wrong.
-        reason: String,
-    },
-    /// An OBJ file could not be read.
-    Obj {
-        /// The file.
-        path: String,
-        /// What went wrong.
-        reason: String,
-    },
-}
-
-impl fmt::Display for ShapeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ShapeError::NonFinite { shape, parameter } => {
-                write!(f, "{shape}: {parameter} is not finite")
-            }
-            ShapeError::NotPositive {
-                shape,
-                parameter,
-                value,
-            } => write!(f, "{shape}: {parameter} must be > 0, got {value}"),
-            ShapeError::IndexOutOfRange {
-                triangle,
-                index,
-                vertex_count,
-            } => write!(
-                f,
-                "triangle mesh: triangles[{triangle}] refers to vertex {index}, but there are {vertex_count} vertices"
-            ),
-            ShapeError::Degenerate { shape, reason } => write!(f, "{shape}: {reason}"),
-            ShapeError::Obj { path, reason } => write!(f, "OBJ file {path}: {reason}"),
-        }
-    }
-}
-
-impl std::error::Error for ShapeError {}
 
 /// What "inside" means for a shape.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
