@@ -33,7 +33,7 @@ def main() -> None:
     dt = min(1e-5, 1.0 / math.sqrt(17.7 * k * (n - 1) * n * n))  # as benches/cloth.rs
     big = mote.Simulation(cloth(n, k), "symplectic_euler")
     steps = 1000
-    elapsed = best(lambda: big.step(dt, steps=steps), 3)
+    elapsed = best(lambda: big.advance(dt, steps), 3)
     per_particle_step = elapsed / (steps * n * n)
     print(f"cloth-{n}, symplectic Euler, step(dt, steps={steps}): {elapsed / steps * 1e3:.3f} ms/step, "
           f"{per_particle_step * 1e9:.1f} ns per particle-step")

@@ -14,7 +14,7 @@ G, H, DT = 9.8, 1.0, 1e-3
 def apexes(e: float) -> np.ndarray:
     scene = mote.Scene(gravity=(0.0, -G, 0.0))
     scene.add_particle([0.0, H, 0.0])
-    scene.add_collider(mote.Plane(), restitution=e)
+    scene.add_collider(mote.HalfSpace(), material=mote.Material.restitution(e))
     traj = mote.Simulation(scene, mote.VelocityVerlet()).run(duration=3.0, dt=DT)
     vy, y = traj.velocities[:, 0, 1], traj.positions[:, 0, 1]
     after = np.nonzero((vy[:-1] < 0) & (vy[1:] > 0))[0] + 1

@@ -10,7 +10,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scene = problems::chain(n, k, c, m, l)?;
     let mut sim = Simulation::new(scene, BackwardEuler::default());
     let e0 = sim.energy().total();
-    let stats = sim.run(1e-3, 5000)?;
+    let stats = sim.advance(1e-3, 5000)?;
     let bottom = sim.state().positions()[n].y;
     let expected = problems::chain_equilibrium(n, k, m, l)[n].y;
     println!(

@@ -26,7 +26,7 @@ def main() -> None:
             sim = mote.Simulation(chain(), name)
             started = time.perf_counter()
             try:
-                stats = sim.step(dt, steps=round(1.0 / dt))
+                stats = sim.advance(dt, round(1.0 / dt))
             except mote.DivergenceError as e:
                 print(f"  {name:18s} diverged at step {e.step} ({e.quantity} of particle {e.particle})")
                 assert name not in ("backward_euler", "implicit_midpoint")

@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let name = method.name();
         let mut sim = Simulation::with_boxed(scene.clone(), method);
         let e0 = sim.energy().total();
-        match sim.run(dt, 120) {
+        match sim.advance(dt, 120) {
             Ok(stats) => {
                 let e = sim.energy().total();
                 println!(

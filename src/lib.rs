@@ -16,7 +16,7 @@
 //! scene.add_spring(Spring::new(anchor, bob, 1e6).with_damping(0.1))?;
 //!
 //! let mut sim = Simulation::new(scene, BackwardEuler::default());
-//! let stats = sim.run(1.0 / 60.0, 60)?;
+//! let stats = sim.advance(1.0 / 60.0, 60)?;
 //! assert!(stats.converged);
 //! let stretch = -sim.state().positions()[bob].y - 1.0;
 //! assert!((stretch - 0.1 * 9.8 / 1e6).abs() < 1e-7); // hangs at m g l / k

@@ -149,7 +149,7 @@ fn bounce_times_and_heights_match_the_closed_form() {
 #[test]
 fn inelastic_ball_comes_to_rest_on_the_ground() {
     let mut sim = Simulation::new(scene(0.0), VelocityVerlet::new());
-    sim.run(DT, (T_END / DT) as u64).unwrap();
+    sim.advance(DT, (T_END / DT) as u64).unwrap();
     let (y, vy) = (sim.state().positions()[0].y, sim.state().velocities()[0].y);
     assert!((0.0..1e-8).contains(&y), "y = {y:e}");
     // At rest: what is left is the speed gravity gives in one step, removed at the next.

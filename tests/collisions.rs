@@ -40,7 +40,7 @@ fn sliding_particle_stops_after_the_coulomb_distance() {
         .add_collider(ground(Material::inelastic().with_friction(mu)))
         .unwrap();
     let mut sim = Simulation::new(scene, VelocityVerlet::new());
-    let stats = sim.run(dt, 1000).unwrap();
+    let stats = sim.advance(dt, 1000).unwrap();
     let x = sim.state().positions()[0];
     let v = sim.state().velocities()[0];
     let exact = v0 * v0 / (2.0 * mu * G);
@@ -66,7 +66,7 @@ fn particle_on_a_slope_slides_only_past_the_friction_angle() {
             )
             .unwrap();
         let mut sim = Simulation::new(scene, VelocityVerlet::new());
-        sim.run(dt, 1000).unwrap();
+        sim.advance(dt, 1000).unwrap();
         // Displacement along the slope (the fall of 1e-6 m onto it is not sliding).
         let along = Vec3::new(theta.cos(), theta.sin(), 0.0);
         let moved = -(sim.state().positions()[0] - n * 1e-6).dot(&along);
@@ -201,7 +201,7 @@ fn particles_land_on_every_shape() {
             scene.set_particle_radius(radius).unwrap();
             scene.add_collider(collider.clone()).unwrap();
             let mut sim = Simulation::new(scene, VelocityVerlet::new());
-            let stats = sim.run(1e-3, 1000).unwrap();
+            let stats = sim.advance(1e-3, 1000).unwrap();
             let x = sim.state().positions()[0];
             let d = collider.signed_distance(&x, 1.0);
             println!("{name}, radius {radius}: at {x:?}, distance {d:e}");
@@ -230,7 +230,7 @@ fn elastic_bounce_reflects_about_the_outward_normal() {
     let mut scene = one_particle(start, v, Vec3::zeros());
     scene.add_collider(box_).unwrap();
     let mut sim = Simulation::new(scene, VelocityVerlet::new());
-    let stats = sim.run(1e-3, 150).unwrap();
+    let stats = sim.advance(1e-3, 150).unwrap();
     let after = sim.state().velocities()[0];
     assert_eq!(stats.contacts, 1);
     let expected = v - n * (2.0 * v.dot(&n));
@@ -251,7 +251,7 @@ fn sticky_stops_at_the_contact_point() {
     );
     scene.add_collider(ground(Material::sticky())).unwrap();
     let mut sim = Simulation::new(scene, VelocityVerlet::new());
-    sim.run(1e-2, 10).unwrap();
+    sim.advance(1e-2, 10).unwrap();
     let x = sim.state().positions()[0];
     // The straight path meets y = 0 at t = 0.05 s, x = 0.15 m.
     assert!((x - Vec3::new(0.15, 0.0, 0.0)).norm() < 1e-8, "{x:?}");
@@ -272,7 +272,7 @@ fn a_fast_particle_does_not_tunnel_through_a_thin_plate() {
         scene.set_particle_radius(radius).unwrap();
         scene.add_collider(plate).unwrap();
         let mut sim = Simulation::new(scene, VelocityVerlet::new());
-        sim.run(1.0 / 60.0, 10).unwrap();
+        sim.advance(1.0 / 60.0, 10).unwrap();
         let y = sim.state().positions()[0].y;
         assert!(
             (y - 0.0005 - radius).abs() < 1e-6,
@@ -322,7 +322,7 @@ fn a_moving_plane_pushes_a_particle_along() {
         .moving(Vec3::new(1.0, 0.0, 0.0), Vec3::zeros());
     scene.add_collider(wall.clone()).unwrap();
     let mut sim = Simulation::new(scene, VelocityVerlet::new());
-    sim.run(1e-2, 100).unwrap();
+    sim.advance(1e-2, 100).unwrap();
     let x = sim.state().positions()[0];
     let v = sim.state().velocities()[0];
     assert!((x.x - 1.0).abs() < 1e-6, "x = {x:?}");
@@ -361,7 +361,7 @@ fn a_cloth_drapes_over_a_sphere() {
     let scene = problems::cloth_on_sphere(n, 1e3).unwrap();
     let sphere = scene.colliders()[0].clone();
     let mut sim = Simulation::new(scene, BackwardEuler::default());
-    let stats = sim.run(1.0 / 60.0, 120).unwrap();
+    let stats = sim.advance(1.0 / 60.0, 120).unwrap();
     let x = sim.state().positions();
     let deepest = x
         .iter()
@@ -406,7 +406,7 @@ fn a_spinning_turntable_carries_a_particle_round() {
     );
     scene.add_collider(table.clone()).unwrap();
     let mut sim = Simulation::new(scene, VelocityVerlet::new());
-    sim.run(1e-3, 300).unwrap();
+    sim.advance(1e-3, 300).unwrap();
     let x = sim.state().positions()[0];
     let v = sim.state().velocities()[0];
     let radius = Vec3::new(x.x, 0.0, x.z).norm();
@@ -439,7 +439,7 @@ fn a_placed_half_space_is_the_same_surface_as_its_normal_and_offset() {
             .add_collider(collider.with_material(Material::sticky()))
             .unwrap();
         let mut sim = Simulation::new(scene, VelocityVerlet::new());
-        sim.run(1e-3, 1000).unwrap();
+        sim.advance(1e-3, 1000).unwrap();
         sim.state().positions()[0]
     };
     let (a, b) = (land(placed.clone()), land(direct));

@@ -320,7 +320,7 @@ fn a_failing_user_force_is_passed_through() {
         Box::new(BackwardEuler::default()),
     ] {
         let mut sim = Simulation::with_boxed(scene.clone(), method);
-        let error = sim.run(0.02, 10).unwrap_err();
+        let error = sim.advance(0.02, 10).unwrap_err();
         match &error {
             StepError::Force {
                 step,
@@ -347,7 +347,7 @@ fn divergence_names_the_step_and_the_particle() {
         ..Oscillator::UNIT
     };
     let mut sim = Simulation::new(osc.scene(), ForwardEuler::new());
-    let error = sim.run(0.1, 10_000).unwrap_err();
+    let error = sim.advance(0.1, 10_000).unwrap_err();
     let StepError::Diverged {
         step,
         particle,
@@ -378,7 +378,10 @@ fn invalid_shapes_and_colliders_are_refused() {
     );
     assert!(matches!(
         Shape::cuboid(Vec3::new(1.0, Real::NAN, 1.0)),
-        Err(ShapeError::NonFinite { shape: "box", .. })
+        Err(ShapeError::NonFinite {
+            shape: "cuboid",
+            ..
+        })
     ));
     assert!(matches!(
         Shape::half_space(Vec3::zeros(), 0.0),

@@ -42,7 +42,7 @@ fn every_integrator_conserves_linear_momentum() {
         let scene = free_network();
         let p0 = mote::diagnostics::momentum(&scene, &scene.initial_state());
         let mut sim = Simulation::with_boxed(scene, integrator(name));
-        sim.run(0.01, 500).unwrap();
+        sim.advance(0.01, 500).unwrap();
         let drift = (sim.momentum() - p0).norm();
         // Round-off: each step adds O(eps |f| dt) per spring; 500 steps.
         let tolerance = 1e4 * f64::EPSILON * p0.norm().max(1.0);

@@ -74,7 +74,7 @@ fn cloth_converges_in_every_step_for_k_from_1e3_to_1e9() {
     for k in [1e3, 1e5, 1e7, 1e9] {
         let mut sim = Simulation::new(problems::cloth(10, k).unwrap(), BackwardEuler::default());
         let stats = sim
-            .run(1.0 / 60.0, 30)
+            .advance(1.0 / 60.0, 30)
             .unwrap_or_else(|e| panic!("k = {k:e}: {e}"));
         assert!(stats.converged);
         println!(
@@ -109,7 +109,7 @@ fn a_damped_spring_settling_to_rest_converges_in_every_step() {
         let name = integrator.name();
         let mut sim = Simulation::with_boxed(scene.clone(), integrator);
         let stats = sim
-            .run(1e-2, 1000)
+            .advance(1e-2, 1000)
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(stats.converged);
     }
@@ -125,7 +125,7 @@ fn a_damped_spring_settling_to_rest_converges_in_every_step() {
 fn buckling_cloth_32_converges_in_every_step() {
     let steps = 30;
     let mut sim = Simulation::new(problems::cloth(32, 1e3).unwrap(), BackwardEuler::default());
-    let stats = sim.run(1.0 / 60.0, steps).unwrap();
+    let stats = sim.advance(1.0 / 60.0, steps).unwrap();
     assert!(stats.converged && stats.projection_fallbacks > 0 && stats.linear_iterations > 0);
     let per_step = stats.newton_iterations as f64 / steps as f64;
     assert!(per_step <= 12.0, "{per_step} Newton iterations per step");
@@ -141,7 +141,7 @@ fn strongly_damped_cloth_converges_in_every_step() {
     let steps = 30;
     let scene = problems::damped_cloth(20, 1e3, 1.0).unwrap();
     let mut sim = Simulation::new(scene, BackwardEuler::default());
-    let stats = sim.run(1.0 / 60.0, steps).unwrap();
+    let stats = sim.advance(1.0 / 60.0, steps).unwrap();
     let per_step = stats.newton_iterations as f64 / steps as f64;
     assert!(
         stats.converged && per_step <= 10.0,
@@ -185,7 +185,7 @@ fn a_stiff_pendulum_far_from_the_origin_falls() {
 fn stiff_chain_settling_at_a_small_step_converges_in_every_step() {
     let scene = problems::chain(20, 1e5, 0.01, 0.01, 0.05).unwrap();
     let mut sim = Simulation::new(scene, BackwardEuler::default());
-    assert!(sim.run(1e-4, 10_000).unwrap().converged);
+    assert!(sim.advance(1e-4, 10_000).unwrap().converged);
 }
 
 /// A net of structural springs alone (20 x 20 particles of 1/400 kg, k = 1e9, pinned at two

@@ -45,7 +45,7 @@ fn coincident_endpoints_give_no_force_and_no_nan() {
         }
         assert!(s.first_non_finite().is_none());
         // Once apart, the compressed spring pushes them apart along the separation.
-        sim.run(1e-3, 50).unwrap();
+        sim.advance(1e-3, 50).unwrap();
         assert!(sim.state().positions()[1].y > 0.05);
         assert!(sim.state().first_non_finite().is_none());
     }
@@ -121,7 +121,7 @@ fn user_forces_match_the_built_in_spring_under_backward_euler() {
         .add_spring(Spring::new(0, 1, 20.0).with_rest_length(1.0))
         .unwrap();
     let mut reference = Simulation::new(builtin, BackwardEuler::new(options));
-    reference.run(0.05, 40).unwrap();
+    reference.advance(0.05, 40).unwrap();
     for analytic in [false, true] {
         let mut scene = two_bodies();
         scene
@@ -132,7 +132,7 @@ fn user_forces_match_the_built_in_spring_under_backward_euler() {
             })
             .unwrap();
         let mut sim = Simulation::new(scene, BackwardEuler::new(options));
-        let stats = sim.run(0.05, 40).unwrap();
+        let stats = sim.advance(0.05, 40).unwrap();
         assert!(stats.converged);
         let gap = (sim.state().positions()[1] - reference.state().positions()[1]).norm();
         // Both converge the same equations to 1e-12: agreement to ~1e-10 m over 40 steps.

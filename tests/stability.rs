@@ -119,7 +119,7 @@ fn unstable_steps_are_refused_and_blow_ups_stopped() {
     let mut guarded = Simulation::new(scene, SymplecticEuler::new());
     guarded.set_stability_check(StabilityCheck::Ignore);
     guarded.set_energy_guard(Some(10.0));
-    let err = guarded.run(3.0 * stable, 10_000).unwrap_err();
+    let err = guarded.advance(3.0 * stable, 10_000).unwrap_err();
     let StepError::EnergyGrowth { step, ratio, .. } = err else {
         panic!("{err:?}")
     };

@@ -88,7 +88,7 @@ fn hanging_stiff_chain_at_rest_converges_at_the_round_off_floor() {
     ] {
         let mut sim = Simulation::with_boxed(scene.clone(), integrator);
         sim.set_state(sim_state.clone()).unwrap();
-        let stats = sim.run(DT, 60).unwrap();
+        let stats = sim.advance(DT, 60).unwrap();
         assert!(stats.converged);
         // At equilibrium the first residual is already round-off: at most a couple of
         // iterations per step.

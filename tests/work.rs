@@ -128,8 +128,8 @@ fn conjugate_gradients_and_cholesky_give_the_same_step() {
     };
     let mut direct = Simulation::new(scene.clone(), BackwardEuler::new(tight));
     let mut iterative = Simulation::new(scene, BackwardEuler::new(cg));
-    direct.run(1.0 / 60.0, 10).unwrap();
-    iterative.run(1.0 / 60.0, 10).unwrap();
+    direct.advance(1.0 / 60.0, 10).unwrap();
+    iterative.advance(1.0 / 60.0, 10).unwrap();
     let difference = direct
         .state()
         .positions()

@@ -9,7 +9,7 @@ Build a :class:`Scene` (particles, springs, colliders, forces), pick an integrat
 >>> scene.pin(ids[0])
 >>> _ = scene.add_springs([[0, 1]], stiffness=1e3, damping=0.1)
 >>> sim = mote.Simulation(scene, mote.BackwardEuler())
->>> stats = sim.step(1 / 60, steps=60)
+>>> stats = sim.advance(1 / 60, 60)
 >>> round(sim.time, 6)
 1.0
 """
@@ -29,8 +29,13 @@ from ._errors import (
 )
 from ._mote import (
     BackwardEuler,
+    Energy,
     ForwardEuler,
+    Hessian,
     ImplicitMidpoint,
+    LinearSolver,
+    Material,
+    NewtonOptions,
     Rk4,
     Scene,
     Simulation,
@@ -40,8 +45,9 @@ from ._mote import (
     Trajectory,
     VelocityVerlet,
     __version__,
+    integrators,
 )
-from .shapes import Box, Capsule, Compound, ConvexHull, Cylinder, HeightField, Plane, Shape, Sphere, TriMesh
+from .shapes import Capsule, Compound, ConvexHull, Cuboid, Cylinder, HalfSpace, HeightField, Shape, Sphere, TriMesh
 
 from . import _errors as _errors_module
 from . import shapes as _shapes_module
@@ -52,6 +58,12 @@ __all__ = [
     "State",
     "StepStats",
     "Trajectory",
+    "Energy",
+    "Material",
+    "NewtonOptions",
+    "Hessian",
+    "LinearSolver",
+    "integrators",
     "ForwardEuler",
     "SymplecticEuler",
     "VelocityVerlet",

@@ -19,10 +19,10 @@ def demo(n: int, stiffness: float, seconds: float) -> int:
     sim = Simulation(scene, BackwardEuler())
     steps = round(seconds * 60)
     started = time.perf_counter()
-    stats = sim.step(1 / 60, steps=steps)
+    stats = sim.advance(1 / 60, steps)
     wall = time.perf_counter() - started
     lowest = sim.positions[:, 1].min()
-    energy = sim.energy()["total"]
+    energy = sim.energy().total()
     print(f"t = {sim.time:.2f} s: lowest point y = {lowest:.4f} m, energy {energy:.5f} J")
     print(f"{stats.newton_iterations / steps:.2f} Newton iterations/step, "
           f"{stats.factorizations} factorisations, {wall * 1e3 / steps:.2f} ms/step")

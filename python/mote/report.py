@@ -19,15 +19,9 @@ import numpy as np
 from . import _mote
 from ._errors import ConvergenceError, DivergenceError, MoteError
 
-INTEGRATORS = ["forward_euler", "symplectic_euler", "velocity_verlet", "rk4", "backward_euler", "implicit_midpoint"]
-LABELS = {
-    "forward_euler": "forward Euler",
-    "symplectic_euler": "symplectic Euler",
-    "velocity_verlet": "velocity Verlet",
-    "rk4": "RK4",
-    "backward_euler": "backward Euler",
-    "implicit_midpoint": "implicit midpoint",
-}
+#: The engine's integrator registry: names in order, and their labels.
+INTEGRATORS = [name for name, _, _ in _mote.integrators()]
+LABELS = {name: label for name, label, _ in _mote.integrators()}
 #: Steps per sample interval of the sweep (dt = T / (20 n)), log-spaced by 2.
 SWEEP = [2**k for k in range(13)]  # 1 ... 4096
 QUICK_SWEEP = [16, 32, 64, 128]
@@ -226,15 +220,10 @@ def _accuracy_plots(out: Path, runs, problems, integrators) -> None:
 
 def stiff_chain(k: float) -> _mote.Scene:
     """20 particles of 10 g hanging from a pinned anchor, springs of stiffness k, l = 0.05 m,
-    light damping (0.01 N s/m)."""
-    n, l = 20, 0.05
-    scene = _mote.Scene(gravity=(0.0, -9.8, 0.0))
-    positions = np.zeros((n + 1, 3))
-    positions[:, 1] = -l * np.arange(n + 1)
-    scene.add_particles(positions, masses=0.01)
-    scene.pin(0)
-    scene.add_springs(np.stack([np.arange(n), np.arange(1, n + 1)], axis=1), stiffness=k, damping=0.01)
-    return scene
+    light damping (0.01 N s/m): Rust's ``problems::chain``."""
+    from .problems import chain
+
+    return chain(20, k, 0.01, 0.01, 0.05)
 
 
 def cloth_scene(k: float) -> _mote.Scene:
@@ -247,10 +236,6 @@ def cloth_scene(k: float) -> _mote.Scene:
 UNBOUNDED = 10.0
 
 
-def _energy_scale(e: Dict[str, float]) -> float:
-    """Kinetic + spring + |gravitational| energy [J]: positive, and unchanged when a fall
-    turns gravitational energy into kinetic (so E(T)/E(0) is meaningful with gravity)."""
-    return e["kinetic"] + e["spring"] + abs(e["gravitational"])
 
 
 def _run_cell(make_scene: Callable[[], _mote.Scene], integrator: str, dt: float, steps: int) -> Dict[str, Any]:
@@ -258,12 +243,12 @@ def _run_cell(make_scene: Callable[[], _mote.Scene], integrator: str, dt: float,
     scene = make_scene()
     # An energy 1e3 times larger in one step is a blow-up, reported as a typed divergence.
     sim = _mote.Simulation(scene, integrator, stability="ignore", energy_guard=1e3)
-    e0 = _energy_scale(sim.energy())
+    e0 = sim.energy().scale()
     started = time.perf_counter()
     cell: Dict[str, Any] = {"integrator": integrator, "dt": dt}
     try:
-        sim.step(dt, steps=steps)
-        ratio = _energy_scale(sim.energy()) / e0 if e0 > 0 else float("nan")
+        sim.advance(dt, steps)
+        ratio = sim.energy().scale() / e0 if e0 > 0 else float("nan")
         bounded = not ratio > UNBOUNDED
         if math.isnan(ratio):
             detail = "stable (no dynamic energy: E(0) = 0)"
@@ -284,7 +269,7 @@ def _run_cell(make_scene: Callable[[], _mote.Scene], integrator: str, dt: float,
 
 def extreme_cases(quick: bool) -> Dict[str, Callable[[], _mote.Scene]]:
     """The extreme scenes of the stability report."""
-    from .shapes import Box, Plane, Sphere
+    from .shapes import Cuboid, HalfSpace, Sphere
 
     def mass_ratio():
         s = _mote.Scene(gravity=(0, -9.8, 0))
@@ -312,7 +297,7 @@ def extreme_cases(quick: bool) -> Dict[str, Callable[[], _mote.Scene]]:
     def fast_into_plate():
         s = _mote.Scene()
         s.add_particles([[0, 10, 0]], velocities=[[0, -1e4, 0]])
-        s.add_collider(Box([1, 0.0005, 1]))
+        s.add_collider(Cuboid([1, 0.0005, 1]))
         return s
 
     def many_particles():
@@ -325,7 +310,7 @@ def extreme_cases(quick: bool) -> Dict[str, Callable[[], _mote.Scene]]:
         s = _mote.Scene(gravity=(0, -9.8, 0))
         s.add_particles([[0, 0.1, 0]])
         s.add_collider(Sphere(0.5))
-        s.add_collider(Plane())
+        s.add_collider(HalfSpace())
         return s
 
     def pinned_only():

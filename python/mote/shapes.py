@@ -11,9 +11,9 @@ from . import _mote
 
 __all__ = [
     "Shape",
-    "Plane",
+    "HalfSpace",
     "Sphere",
-    "Box",
+    "Cuboid",
     "Capsule",
     "Cylinder",
     "ConvexHull",
@@ -66,12 +66,12 @@ def _short(value: Any) -> str:
     return repr(value)
 
 
-class Plane(Shape):
+class HalfSpace(Shape):
     """The half-space ``normal . x <= offset`` (outward ``normal``): the ground is
     ``Plane((0, 1, 0), 0.0)``."""
 
     def __init__(self, normal: Sequence[float] = (0.0, 1.0, 0.0), offset: float = 0.0) -> None:
-        self._init("plane", {"normal": normal, "offset": offset})
+        self._init("half_space", {"normal": normal, "offset": offset})
 
 
 class Sphere(Shape):
@@ -81,11 +81,11 @@ class Sphere(Shape):
         self._init("sphere", {"radius": radius})
 
 
-class Box(Shape):
+class Cuboid(Shape):
     """A box with ``half_extents`` [m] along the collider's axes."""
 
     def __init__(self, half_extents: Sequence[float]) -> None:
-        self._init("box", {"half_extents": half_extents})
+        self._init("cuboid", {"half_extents": half_extents})
 
 
 class Capsule(Shape):

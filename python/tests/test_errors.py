@@ -28,16 +28,16 @@ def test_the_tree():
         (lambda s: s.add_particles([[0, 0, 0], [0, 1, 0]], masses=[1.0, -2.0]), r"particles\[3\]: mass"),
         (lambda s: s.add_particles([[0, 0, np.nan]]), r"particles\[2\]: position is not finite"),
         (lambda s: s.add_particles([[0, 0, 0]], radii=-1.0), r"particles\[2\]: radius"),
-        (lambda s: s.add_springs([[0, 1], [0, 7]]), r"springs\[1\]: endpoint 7 out of range"),
-        (lambda s: s.add_springs([[0, 0]]), r"springs\[0\]: joins particle 0 to itself"),
-        (lambda s: s.add_springs([[0, 1]], rest_lengths=0.0), r"springs\[0\]: rest length must be finite and > 0, got 0"),
+        (lambda s: s.add_springs([[0, 1], [0, 7]], stiffness=1.0), r"springs\[1\]: endpoint 7 out of range"),
+        (lambda s: s.add_springs([[0, 0]], stiffness=1.0), r"springs\[0\]: joins particle 0 to itself"),
+        (lambda s: s.add_springs([[0, 1]], stiffness=1.0, rest_lengths=0.0), r"springs\[0\]: rest length must be finite and > 0, got 0"),
         (lambda s: s.add_springs([[0, 1]], stiffness=-1.0), r"springs\[0\]: stiffness"),
-        (lambda s: s.add_springs([[0, 1]], damping=np.inf), r"springs\[0\]: damping"),
+        (lambda s: s.add_springs([[0, 1]], stiffness=1.0, damping=np.inf), r"springs\[0\]: damping"),
         (lambda s: s.pin([0, 5]), r"particle index 5 out of range"),
         (lambda s: s.set_drag(-1.0), r"drag"),
         (lambda s: s.set_gravity([0, np.nan, 0]), r"gravity"),
-        (lambda s: s.add_collider(mote.Plane(), restitution=1.5), r"colliders\[0\]: restitution must be in \[0, 1\], got 1.5"),
-        (lambda s: s.add_collider(mote.Plane(), friction=-0.1), r"colliders\[0\]: friction"),
+        (lambda s: s.add_collider(mote.HalfSpace(), material=mote.Material.restitution(1.5)), r"colliders\[0\]: restitution must be in \[0, 1\], got 1.5"),
+        (lambda s: s.add_collider(mote.HalfSpace(), material=mote.Material.inelastic().with_friction(-0.1)), r"colliders\[0\]: friction"),
     ],
 )
 def test_scene_errors_name_the_culprit_and_change_nothing(call, message):
@@ -53,7 +53,7 @@ def test_scene_errors_name_the_culprit_and_change_nothing(call, message):
     "make, message",
     [
         (lambda: mote.Sphere(-1.0), "sphere: radius must be > 0, got -1"),
-        (lambda: mote.Box([1, np.nan, 1]), "box: half_extents.y is not finite"),
+        (lambda: mote.Cuboid([1, np.nan, 1]), "cuboid: half_extents.y is not finite"),
         (lambda: mote.TriMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 3]]), "refers to vertex 3"),
         (lambda: mote.TriMesh([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]]), "zero area"),
         (lambda: mote.ConvexHull([[0, 0, 0], [1, 0, 0], [0, 1, 0]]), "not all in one plane"),
@@ -117,7 +117,7 @@ def test_divergence_names_the_step_and_the_particle():
     sim = mote.Simulation(scene, "forward_euler")
     before = sim.positions
     with pytest.raises(mote.DivergenceError) as info:
-        sim.step(1.0, steps=100)
+        sim.advance(1.0, 100)
     err = info.value
     assert err.particle == 1 and err.quantity in ("position", "velocity", "force") and err.step >= 1
     assert f"step {err.step}" in str(err)
@@ -132,7 +132,7 @@ def test_convergence_error_reports_iterations_and_residual():
     scene.add_particles([[0, 0, 0], [1.2, 0.3, 0.1]], velocities=[[0, 0, 0], [0, 0, 2.0]])
     scene.pin(0)
     scene.add_springs([[0, 1]], stiffness=100.0, rest_lengths=1.0)
-    sim = mote.Simulation(scene, mote.BackwardEuler(max_iterations=1))
+    sim = mote.Simulation(scene, mote.BackwardEuler(mote.NewtonOptions(max_iterations=1)))
     with pytest.raises(mote.ConvergenceError) as info:
         sim.step(0.1)
     assert info.value.iterations == 1 and info.value.residual > 0 and info.value.step == 1
@@ -156,7 +156,7 @@ def test_a_force_callback_exception_propagates_unchanged():
     for integrator in ["symplectic_euler", "backward_euler"]:
         sim = mote.Simulation(scene, integrator)
         with pytest.raises(Boom) as info:
-            sim.step(0.01, steps=100)
+            sim.advance(0.01, 100)
         assert info.value is raised
         assert sim.time <= 0.06 + 1e-12  # the state before the failing step
 
@@ -177,8 +177,8 @@ def test_a_python_force_with_and_without_jacobian_matches_the_builtin_drag():
     c = 0.7
     ref_scene = oscillator()
     ref_scene.set_drag(c)
-    ref = mote.Simulation(ref_scene, mote.BackwardEuler(tolerance=1e-12))
-    ref.step(0.05, steps=40)
+    ref = mote.Simulation(ref_scene, mote.BackwardEuler(mote.NewtonOptions(tolerance=1e-12)))
+    ref.advance(0.05, 40)
 
     def drag(x, v, t):
         return -c * v
@@ -190,8 +190,8 @@ def test_a_python_force_with_and_without_jacobian_matches_the_builtin_drag():
     for jac in [None, jacobian]:
         scene = oscillator()
         scene.add_force(drag, jacobian=jac)
-        sim = mote.Simulation(scene, mote.BackwardEuler(tolerance=1e-12))
-        sim.step(0.05, steps=40)
+        sim = mote.Simulation(scene, mote.BackwardEuler(mote.NewtonOptions(tolerance=1e-12)))
+        sim.advance(0.05, 40)
         # Finite differences: sqrt(eps) relative error in the Jacobian, which only changes how
         # fast Newton converges, not where: the step is solved to 1e-12.
         np.testing.assert_allclose(sim.positions, ref.positions, atol=1e-9)
@@ -221,7 +221,7 @@ def test_stability_estimate_warning_refusal_and_energy_guard():
     assert info.value.stable_dt == stable and strict.step_count == 0
     guarded = mote.Simulation(scene, "symplectic_euler", stability="ignore", energy_guard=10.0)
     with pytest.raises(mote.DivergenceError, match="energy grew") as info:
-        guarded.step(3 * stable, steps=10_000)
+        guarded.advance(3 * stable, 10_000)
     assert info.value.ratio > 10 and guarded.step_count == info.value.step - 1
     with pytest.raises(mote.InputError):
         mote.Simulation(scene, "rk4", stability="maybe")

@@ -24,12 +24,12 @@ ORDERS = {
 def tight(name):
     """The integrator `name`, with Newton solved far below the error being measured."""
     implicit = {"backward_euler": mote.BackwardEuler, "implicit_midpoint": mote.ImplicitMidpoint}
-    return implicit[name](tolerance=1e-13) if name in implicit else name
+    return implicit[name](mote.NewtonOptions(tolerance=1e-13)) if name in implicit else name
 
 
 def error_at(integrator, dt, t_end=1.0):
     sim = mote.Simulation(oscillator(), tight(integrator))
-    sim.step(dt, steps=round(t_end / dt))
+    sim.advance(dt, round(t_end / dt))
     exact = 0.1 * math.cos(t_end)
     return abs(sim.positions[1, 0] - 1.0 - exact)
 
@@ -46,7 +46,7 @@ def bounce_apexes(e, dt=1e-3, t_end=2.0):
     """Apex heights after each bounce, from the state right after it (ballistic, exact)."""
     scene = mote.Scene(gravity=(0.0, -9.8, 0.0))
     scene.add_particle([0.0, 1.0, 0.0])
-    scene.add_collider(mote.Plane(), restitution=e)
+    scene.add_collider(mote.HalfSpace(), material=mote.Material.restitution(e))
     sim = mote.Simulation(scene, mote.VelocityVerlet())
     traj = sim.run(t_end, dt)
     vy, y = traj.velocities[:, 0, 1], traj.positions[:, 0, 1]
@@ -74,7 +74,7 @@ def test_momentum_is_conserved_in_a_free_spring_network(rng):
     for integrator in ["symplectic_euler", "velocity_verlet", "rk4", "backward_euler", "implicit_midpoint"]:
         sim = mote.Simulation(scene, integrator)
         p0 = sim.momentum()
-        sim.step(0.01, steps=200)
+        sim.advance(0.01, 200)
         # Third law: round-off only (a few ulps of the momentum scale per step).
         np.testing.assert_allclose(sim.momentum(), p0, atol=1e-11, err_msg=integrator)
 
@@ -83,7 +83,7 @@ def test_projectile_under_velocity_verlet_is_exact():
     scene = mote.Scene(gravity=(0.0, -9.8, 0.0))
     scene.add_particle([0, 0, 0], velocity=[3.0, 4.0, 0.0])
     sim = mote.Simulation(scene, "velocity_verlet")
-    sim.step(0.01, steps=50)
+    sim.advance(0.01, 50)
     t = sim.time
     np.testing.assert_allclose(sim.positions[0], [3 * t, 4 * t - 4.9 * t * t, 0.0], atol=1e-12)
 
@@ -91,9 +91,9 @@ def test_projectile_under_velocity_verlet_is_exact():
 def test_backward_euler_energy_decreases_and_midpoint_conserves_it():
     for integrator, check in [
         (mote.BackwardEuler(), lambda e0, e1: e1 < e0),
-        (mote.ImplicitMidpoint(tolerance=1e-13), lambda e0, e1: abs(e1 - e0) < 1e-10 * e0),
+        (mote.ImplicitMidpoint(mote.NewtonOptions(tolerance=1e-13)), lambda e0, e1: abs(e1 - e0) < 1e-10 * e0),
     ]:
         sim = mote.Simulation(oscillator(), integrator)
-        e0 = sim.energy()["total"]
-        sim.step(0.1, steps=100)
-        assert check(e0, sim.energy()["total"]), repr(integrator)
+        e0 = sim.energy().total()
+        sim.advance(0.1, 100)
+        assert check(e0, sim.energy().total()), repr(integrator)

@@ -71,6 +71,6 @@ pub fn all() -> impl Iterator<Item = &'static str> {
 /// Runs `scene` to time `t_end` with `steps` steps and returns the simulation.
 pub fn run(scene: Scene, name: &str, t_end: Real, steps: u64) -> Simulation {
     let mut sim = Simulation::with_boxed(scene, integrator(name));
-    sim.run(t_end / steps as Real, steps).unwrap();
+    sim.advance(t_end / steps as Real, steps).unwrap();
     sim
 }

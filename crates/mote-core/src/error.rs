@@ -188,6 +188,15 @@ pub enum StepError {
         /// Particles in the state.
         state_particles: usize,
     },
+    /// An argument of [`crate::Simulation::run`] is invalid (a negative or non-finite
+    /// duration, a recording interval of 0).
+    #[error("{parameter}: invalid value {value}")]
+    InvalidRun {
+        /// The argument.
+        parameter: &'static str,
+        /// Its value.
+        value: Real,
+    },
     /// A state given to the simulation has a non-finite position or velocity.
     #[error("state: particles[{particle}] {quantity} is not finite")]
     InvalidState {
@@ -245,7 +254,7 @@ pub enum ShapeError {
     /// A parameter is not finite.
     #[error("{shape}: {parameter} is not finite")]
     NonFinite {
-        /// The shape (`"sphere"`, `"box"`, …).
+        /// The shape (`"sphere"`, `"cuboid"`, …).
         shape: &'static str,
         /// The parameter (`"radius"`, `"vertices[3]"`, …).
         parameter: String,

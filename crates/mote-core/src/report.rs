@@ -297,7 +297,7 @@ fn sample_run(
     let dt = p.duration / (SAMPLES * per_sample) as Real;
     let mut out = vec![sim.state().positions().to_vec()];
     for _ in 0..SAMPLES {
-        sim.run(dt, per_sample as u64)?;
+        sim.advance(dt, per_sample as u64)?;
         out.push(sim.state().positions().to_vec());
     }
     Ok(out)
@@ -353,7 +353,7 @@ pub fn measure(
         let mut errors = Vec::with_capacity(SAMPLES);
         let mut outcome = Ok(crate::stats::StepStats::default());
         for expected in &truth[1..=SAMPLES] {
-            match sim.run(dt, per_sample as u64) {
+            match sim.advance(dt, per_sample as u64) {
                 Ok(stats) => {
                     if let Ok(total) = &mut outcome {
                         *total += stats;

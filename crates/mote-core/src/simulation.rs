@@ -17,8 +17,37 @@ pub enum StabilityCheck {
     /// Take the step, and say once on stderr that it is above the stable step.
     #[default]
     Warn,
+    /// Take the step, and keep the warning (once) for [`Simulation::take_warning`], for a
+    /// front end that reports warnings its own way (Python raises a `StabilityWarning`).
+    Collect,
     /// Refuse it with [`StepError::UnstableStep`].
     Refuse,
+}
+
+/// The frames a [`Simulation::run`] recorded.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    /// Time of each frame \[s\].
+    pub times: Vec<Real>,
+    /// Positions \[m\], frame after frame (`times.len()` frames of N particles).
+    pub positions: Vec<Vec3>,
+    /// Velocities [m/s], laid out as `positions`.
+    pub velocities: Vec<Vec3>,
+    /// The energy of each frame.
+    pub energies: Vec<Energy>,
+    /// The statistics of every step of the run, added up.
+    pub stats: StepStats,
+}
+
+impl Trajectory {
+    /// Appends the simulation's current state as a frame.
+    fn record(&mut self, sim: &Simulation) {
+        let state = sim.state();
+        self.times.push(state.time());
+        self.positions.extend_from_slice(state.positions());
+        self.velocities.extend_from_slice(state.velocities());
+        self.energies.push(sim.energy());
+    }
 }
 
 /// A scene being simulated: owns the scene, the current state and the integrator.
@@ -34,7 +63,7 @@ pub enum StabilityCheck {
 /// let bob = scene.add_particle(Particle::new(Vec3::new(0.0, -1.0, 0.0)).with_mass(0.1))?;
 /// scene.add_spring(Spring::new(anchor, bob, 1e6).with_damping(0.1))?;
 /// let mut sim = Simulation::new(scene, BackwardEuler::default());
-/// let stats = sim.run(1.0 / 60.0, 60)?;
+/// let stats = sim.advance(1.0 / 60.0, 60)?;
 /// assert!(stats.converged);
 /// assert!((sim.state().time() - 1.0).abs() < 1e-12);
 /// # Ok(()) }
@@ -46,6 +75,8 @@ pub struct Simulation {
     /// The scene's stable step for the integrator, once estimated.
     stable_dt: Option<Real>,
     warned: bool,
+    /// The warning [`StabilityCheck::Collect`] kept, until taken.
+    warning: Option<StepError>,
     energy_guard: Option<Real>,
     state: State,
     next: State,
@@ -67,6 +98,7 @@ impl Simulation {
             stability: StabilityCheck::default(),
             stable_dt: None,
             warned: false,
+            warning: None,
             energy_guard: None,
             next: state.clone(),
             state,
@@ -88,6 +120,10 @@ impl Simulation {
                 StabilityCheck::Refuse => return Err(unstable),
                 StabilityCheck::Warn if !self.warned => {
                     eprintln!("mote warning: {unstable}");
+                    self.warned = true;
+                }
+                StabilityCheck::Collect if !self.warned => {
+                    self.warning = Some(unstable);
                     self.warned = true;
                 }
                 _ => {}
@@ -120,6 +156,12 @@ impl Simulation {
         self.stable_dt.unwrap_or(Real::INFINITY)
     }
 
+    /// The warning a step above the stable step left under [`StabilityCheck::Collect`] (a
+    /// [`StepError::UnstableStep`]), once.
+    pub fn take_warning(&mut self) -> Option<StepError> {
+        self.warning.take()
+    }
+
     /// What a step above [`Simulation::stable_dt`] does (default: warn once on stderr).
     pub fn set_stability_check(&mut self, check: StabilityCheck) {
         self.stability = check;
@@ -136,12 +178,61 @@ impl Simulation {
 
     /// Takes `steps` steps of `dt` \[s\] and returns their statistics added up. On error the
     /// state is the one before the failing step.
-    pub fn run(&mut self, dt: Real, steps: u64) -> Result<StepStats, StepError> {
+    pub fn advance(&mut self, dt: Real, steps: u64) -> Result<StepStats, StepError> {
         let mut total = StepStats::default();
         for _ in 0..steps {
             total += self.step(dt)?;
         }
         Ok(total)
+    }
+
+    /// Runs for `duration` \[s\] (rounded to a whole number of steps of `dt` \[s\]),
+    /// recording the state every `record_every` steps, and the state it starts from, into a
+    /// [`Trajectory`]. On error the state is the one before the failing step.
+    ///
+    /// ```
+    /// use mote_core::{Particle, Scene, Simulation, SymplecticEuler, Vec3};
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let mut scene = Scene::new();
+    /// scene.set_gravity(Vec3::new(0.0, -9.8, 0.0))?;
+    /// scene.add_particle(Particle::new(Vec3::zeros()))?;
+    /// let mut sim = Simulation::new(scene, SymplecticEuler::new());
+    /// let trajectory = sim.run(1.0, 0.01, 10)?;
+    /// assert_eq!(trajectory.times.len(), 11); // t = 0, 0.1, ..., 1
+    /// assert_eq!(trajectory.stats.steps, 100);
+    /// # Ok(()) }
+    /// ```
+    pub fn run(
+        &mut self,
+        duration: Real,
+        dt: Real,
+        record_every: u64,
+    ) -> Result<Trajectory, StepError> {
+        if !(duration.is_finite() && duration >= 0.0) {
+            return Err(StepError::InvalidRun {
+                parameter: "duration",
+                value: duration,
+            });
+        }
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(StepError::InvalidTimeStep { dt });
+        }
+        if record_every == 0 {
+            return Err(StepError::InvalidRun {
+                parameter: "record_every",
+                value: 0.0,
+            });
+        }
+        let steps = (duration / dt).round() as u64;
+        let mut trajectory = Trajectory::default();
+        trajectory.record(self);
+        for k in 1..=steps {
+            trajectory.stats += self.step(dt)?;
+            if k % record_every == 0 {
+                trajectory.record(self);
+            }
+        }
+        Ok(trajectory)
     }
 
     /// The scene.

@@ -198,6 +198,10 @@ pub fn step(py: Python<'_>, e: StepError) -> PyErr {
             vec![("particle", v(particle)), ("quantity", v(quantity))],
         ),
         StepError::InvalidTime { time } => ("StateError", vec![("time", v(time))]),
+        StepError::InvalidRun { parameter, value } => (
+            "InputError",
+            vec![("parameter", v(parameter)), ("value", v(value))],
+        ),
         StepError::UnstableStep {
             dt,
             stable_dt,

@@ -1,5 +1,6 @@
 //! Integrators as Python classes with keyword options; a plain name also works.
 
+use mote_core::integrate::INTEGRATORS;
 use mote_core::{
     BackwardEuler, ForwardEuler, Hessian, ImplicitMidpoint, Integrator, LinearSolver,
     NewtonOptions, Real, Rk4, SymplecticEuler, VelocityVerlet,
@@ -33,15 +34,19 @@ impl Spec {
     }
 }
 
-/// Names accepted in place of an integrator object.
-pub const NAMES: [&str; 6] = [
-    "forward_euler",
-    "symplectic_euler",
-    "velocity_verlet",
-    "rk4",
-    "backward_euler",
-    "implicit_midpoint",
-];
+/// Names accepted in place of an integrator object: the core's registry.
+fn names() -> Vec<&'static str> {
+    INTEGRATORS.iter().map(|i| i.name).collect()
+}
+
+/// The integrators of the core's registry: (name, label, implicit) in its order.
+#[pyfunction]
+pub fn integrators() -> Vec<(&'static str, &'static str, bool)> {
+    INTEGRATORS
+        .iter()
+        .map(|i| (i.name, i.label, i.implicit))
+        .collect()
+}
 
 /// The integrator object for `obj`: an integrator instance, or its name.
 pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny>)> {
@@ -52,14 +57,19 @@ pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny
             "symplectic_euler" => Bound::new(py, PySymplecticEuler)?.into_any(),
             "velocity_verlet" => Bound::new(py, PyVelocityVerlet)?.into_any(),
             "rk4" => Bound::new(py, PyRk4)?.into_any(),
-            "backward_euler" => Bound::new(py, PyBackwardEuler(Newton::default()))?.into_any(),
+            "backward_euler" => {
+                Bound::new(py, PyBackwardEuler(NewtonOptions::default()))?.into_any()
+            }
             "implicit_midpoint" => {
-                Bound::new(py, PyImplicitMidpoint(Newton::default()))?.into_any()
+                Bound::new(py, PyImplicitMidpoint(NewtonOptions::default()))?.into_any()
             }
             _ => {
                 return Err(errors::input(
                     py,
-                    format!("integrator: unknown name {name:?}; expected one of {NAMES:?}"),
+                    format!(
+                        "integrator: unknown name {name:?}; expected one of {:?}",
+                        names()
+                    ),
                 ));
             }
         };
@@ -74,14 +84,15 @@ pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny
     } else if obj.cast::<PyRk4>().is_ok() {
         Spec::Rk4
     } else if let Ok(be) = obj.cast::<PyBackwardEuler>() {
-        Spec::BackwardEuler(be.borrow().0.options)
+        Spec::BackwardEuler(be.get().0)
     } else if let Ok(im) = obj.cast::<PyImplicitMidpoint>() {
-        Spec::ImplicitMidpoint(im.borrow().0.options)
+        Spec::ImplicitMidpoint(im.get().0)
     } else {
         return Err(errors::input(
             py,
             format!(
-                "integrator: expected an integrator (mote.BackwardEuler(), ...) or one of {NAMES:?}, got {}",
+                "integrator: expected an integrator (mote.BackwardEuler(), ...) or one of {:?}, got {}",
+                names(),
                 obj.get_type().name()?
             ),
         ));
@@ -137,13 +148,133 @@ explicit!(
 );
 explicit!(PyRk4, "Rk4", "Classical fourth-order Runge-Kutta.");
 
-/// Newton options shared by the implicit integrators.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Newton {
-    options: NewtonOptions,
+/// How the Newton matrix treats compressed springs (Rust's `Hessian`).
+#[pyclass(name = "Hessian", module = "mote", eq, eq_int, frozen, from_py_object)]
+#[derive(Clone, Copy, PartialEq)]
+pub enum PyHessian {
+    /// The full spring stiffness first; where the matrix is then indefinite, Newton-CG
+    /// preconditioned by the projected matrix's factor (the default).
+    ExactWithFallback,
+    /// Always the projected (positive semidefinite) spring blocks: quasi-Newton.
+    Projected,
 }
 
-impl Newton {
+#[pymethods]
+impl PyHessian {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let name = match self {
+            PyHessian::ExactWithFallback => "ExactWithFallback",
+            PyHessian::Projected => "Projected",
+        };
+        let getattr = py.import("builtins")?.getattr("getattr")?;
+        let cls = py.get_type::<PyHessian>();
+        (getattr, (cls, name)).into_pyobject(py)
+    }
+}
+
+impl From<PyHessian> for Hessian {
+    fn from(h: PyHessian) -> Self {
+        match h {
+            PyHessian::ExactWithFallback => Hessian::ExactWithFallback,
+            PyHessian::Projected => Hessian::Projected,
+        }
+    }
+}
+
+impl From<Hessian> for PyHessian {
+    fn from(h: Hessian) -> Self {
+        match h {
+            Hessian::ExactWithFallback => PyHessian::ExactWithFallback,
+            Hessian::Projected => PyHessian::Projected,
+        }
+    }
+}
+
+/// The linear solver for Newton's correction (Rust's `LinearSolver`):
+/// `LinearSolver.cholesky()` (faer's sparse Cholesky, the default) or
+/// `LinearSolver.conjugate_gradient(tolerance=1e-6, max_iterations=500)`.
+#[pyclass(name = "LinearSolver", module = "mote", frozen, eq, from_py_object)]
+#[derive(Clone, Copy, PartialEq)]
+pub struct PyLinearSolver(pub LinearSolver);
+
+#[pymethods]
+impl PyLinearSolver {
+    /// faer's sparse Cholesky, symbolic factorisation reused across steps.
+    #[staticmethod]
+    fn cholesky() -> Self {
+        PyLinearSolver(LinearSolver::Cholesky)
+    }
+
+    /// faer's conjugate gradients with a 3x3 block-Jacobi preconditioner, to the relative
+    /// residual `tolerance` (> 0) within `max_iterations` (>= 1) per solve.
+    #[staticmethod]
+    #[pyo3(signature = (tolerance = 1e-6, max_iterations = 500))]
+    fn conjugate_gradient(
+        py: Python<'_>,
+        tolerance: Real,
+        max_iterations: usize,
+    ) -> PyResult<Self> {
+        if !(tolerance.is_finite() && tolerance > 0.0) {
+            return Err(errors::input(
+                py,
+                format!("tolerance: must be finite and > 0, got {tolerance}"),
+            ));
+        }
+        if max_iterations == 0 {
+            return Err(errors::input(
+                py,
+                "max_iterations: must be >= 1, got 0".into(),
+            ));
+        }
+        Ok(PyLinearSolver(LinearSolver::ConjugateGradient {
+            tolerance,
+            max_iterations,
+        }))
+    }
+
+    fn __repr__(&self) -> String {
+        match self.0 {
+            LinearSolver::Cholesky => "mote.LinearSolver.cholesky()".into(),
+            LinearSolver::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            } => format!(
+                "mote.LinearSolver.conjugate_gradient(tolerance={tolerance:e}, max_iterations={max_iterations})"
+            ),
+        }
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let cls = py.get_type::<PyLinearSolver>();
+        match self.0 {
+            LinearSolver::Cholesky => {
+                (cls.getattr("cholesky")?, PyTuple::empty(py)).into_pyobject(py)
+            }
+            LinearSolver::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            } => (
+                cls.getattr("conjugate_gradient")?,
+                (tolerance, max_iterations),
+            )
+                .into_pyobject(py),
+        }
+    }
+}
+
+/// Options of the Newton iteration in an implicit step (Rust's `NewtonOptions`): relative
+/// `tolerance` on the residual, `absolute_tolerance` [m/s], `max_iterations` per step, the
+/// backtracking `line_search`, the `hessian` and `linear_solver` choices, and whether to
+/// `accept_unconverged` steps (then `StepStats.converged` is False) instead of raising
+/// `ConvergenceError`.
+#[pyclass(name = "NewtonOptions", module = "mote", frozen, eq, from_py_object)]
+#[derive(Clone, Copy, PartialEq)]
+pub struct PyNewtonOptions(pub NewtonOptions);
+
+#[pymethods]
+impl PyNewtonOptions {
+    #[new]
+    #[pyo3(signature = (*, tolerance = 1e-8, absolute_tolerance = 0.0, max_iterations = 2000, line_search = true, hessian = PyHessian::ExactWithFallback, linear_solver = PyLinearSolver(LinearSolver::Cholesky), accept_unconverged = false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -151,10 +282,8 @@ impl Newton {
         absolute_tolerance: Real,
         max_iterations: usize,
         line_search: bool,
-        linear_solver: &str,
-        cg_tolerance: Real,
-        cg_max_iterations: usize,
-        hessian: &str,
+        hessian: PyHessian,
+        linear_solver: PyLinearSolver,
         accept_unconverged: bool,
     ) -> PyResult<Self> {
         let bad = |name: &str, value: String| errors::input(py, format!("{name}: {value}"));
@@ -173,85 +302,85 @@ impl Newton {
         if max_iterations == 0 {
             return Err(bad("max_iterations", "must be >= 1, got 0".into()));
         }
-        let linear_solver = match linear_solver {
-            "cholesky" => LinearSolver::Cholesky,
-            "cg" => {
-                if !(cg_tolerance.is_finite() && cg_tolerance > 0.0) {
-                    return Err(bad(
-                        "cg_tolerance",
-                        format!("must be finite and > 0, got {cg_tolerance}"),
-                    ));
-                }
-                LinearSolver::ConjugateGradient {
-                    tolerance: cg_tolerance,
-                    max_iterations: cg_max_iterations.max(1),
-                }
-            }
-            other => {
-                return Err(bad(
-                    "linear_solver",
-                    format!("expected 'cholesky' or 'cg', got {other:?}"),
-                ));
-            }
-        };
-        let hessian = match hessian {
-            "exact" => Hessian::ExactWithFallback,
-            "projected" => Hessian::Projected,
-            other => {
-                return Err(bad(
-                    "hessian",
-                    format!("expected 'exact' or 'projected', got {other:?}"),
-                ));
-            }
-        };
-        Ok(Newton {
-            options: NewtonOptions {
-                tolerance,
-                absolute_tolerance,
-                max_iterations,
-                line_search,
-                hessian,
-                linear_solver,
-                accept_unconverged,
-            },
-        })
+        Ok(PyNewtonOptions(NewtonOptions {
+            tolerance,
+            absolute_tolerance,
+            max_iterations,
+            line_search,
+            hessian: hessian.into(),
+            linear_solver: linear_solver.0,
+            accept_unconverged,
+        }))
     }
 
-    fn kwargs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let o = &self.options;
+    /// One Newton iteration per step, full step, always accepted: the linearised backward
+    /// Euler of Baraff and Witkin (1998).
+    #[staticmethod]
+    fn linearized() -> Self {
+        PyNewtonOptions(NewtonOptions::linearized())
+    }
+
+    #[getter]
+    fn tolerance(&self) -> Real {
+        self.0.tolerance
+    }
+    #[getter]
+    fn absolute_tolerance(&self) -> Real {
+        self.0.absolute_tolerance
+    }
+    #[getter]
+    fn max_iterations(&self) -> usize {
+        self.0.max_iterations
+    }
+    #[getter]
+    fn line_search(&self) -> bool {
+        self.0.line_search
+    }
+    #[getter]
+    fn hessian(&self) -> PyHessian {
+        self.0.hessian.into()
+    }
+    #[getter]
+    fn linear_solver(&self) -> PyLinearSolver {
+        PyLinearSolver(self.0.linear_solver)
+    }
+    #[getter]
+    fn accept_unconverged(&self) -> bool {
+        self.0.accept_unconverged
+    }
+
+    fn __repr__(&self) -> String {
+        let o = &self.0;
+        format!(
+            "mote.NewtonOptions(tolerance={:e}, absolute_tolerance={:e}, max_iterations={}, line_search={}, hessian=mote.Hessian.{}, linear_solver={}, accept_unconverged={})",
+            o.tolerance,
+            o.absolute_tolerance,
+            o.max_iterations,
+            if o.line_search { "True" } else { "False" },
+            match o.hessian {
+                Hessian::ExactWithFallback => "ExactWithFallback",
+                Hessian::Projected => "Projected",
+            },
+            PyLinearSolver(o.linear_solver).__repr__(),
+            if o.accept_unconverged {
+                "True"
+            } else {
+                "False"
+            },
+        )
+    }
+
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let o = &self.0;
         let d = PyDict::new(py);
         d.set_item("tolerance", o.tolerance)?;
         d.set_item("absolute_tolerance", o.absolute_tolerance)?;
         d.set_item("max_iterations", o.max_iterations)?;
         d.set_item("line_search", o.line_search)?;
-        let (solver, cg_tol, cg_max) = match o.linear_solver {
-            LinearSolver::Cholesky => ("cholesky", 1e-6, 500),
-            LinearSolver::ConjugateGradient {
-                tolerance,
-                max_iterations,
-            } => ("cg", tolerance, max_iterations),
-        };
-        d.set_item("linear_solver", solver)?;
-        d.set_item("cg_tolerance", cg_tol)?;
-        d.set_item("cg_max_iterations", cg_max)?;
-        d.set_item(
-            "hessian",
-            match o.hessian {
-                Hessian::ExactWithFallback => "exact",
-                Hessian::Projected => "projected",
-            },
-        )?;
+        d.set_item("hessian", PyHessian::from(o.hessian))?;
+        d.set_item("linear_solver", PyLinearSolver(o.linear_solver))?;
         d.set_item("accept_unconverged", o.accept_unconverged)?;
-        Ok(d)
-    }
-
-    fn repr(&self, py: Python<'_>, name: &str) -> PyResult<String> {
-        let parts: Vec<String> = self
-            .kwargs(py)?
-            .iter()
-            .map(|(k, v)| Ok(format!("{}={}", k.str()?, v.repr()?)))
-            .collect::<PyResult<_>>()?;
-        Ok(format!("mote.{name}({})", parts.join(", ")))
+        (PyTuple::empty(py), d).into_pyobject(py)
     }
 }
 
@@ -259,59 +388,29 @@ macro_rules! implicit {
     ($py:ident, $name:literal, $doc:literal) => {
         #[doc = $doc]
         #[pyclass(name = $name, module = "mote", frozen)]
-        pub struct $py(pub Newton);
+        pub struct $py(pub NewtonOptions);
 
         #[pymethods]
         impl $py {
+            /// The method with the given Newton options (default `NewtonOptions()`).
             #[new]
-            #[pyo3(signature = (tolerance = 1e-8, absolute_tolerance = 0.0, max_iterations = 2000, line_search = true, linear_solver = "cholesky", cg_tolerance = 1e-6, cg_max_iterations = 500, hessian = "exact", accept_unconverged = false))]
-            #[allow(clippy::too_many_arguments)]
-            fn new(
-                py: Python<'_>,
-                tolerance: Real,
-                absolute_tolerance: Real,
-                max_iterations: usize,
-                line_search: bool,
-                linear_solver: &str,
-                cg_tolerance: Real,
-                cg_max_iterations: usize,
-                hessian: &str,
-                accept_unconverged: bool,
-            ) -> PyResult<Self> {
-                Ok($py(Newton::new(
-                    py,
-                    tolerance,
-                    absolute_tolerance,
-                    max_iterations,
-                    line_search,
-                    linear_solver,
-                    cg_tolerance,
-                    cg_max_iterations,
-                    hessian,
-                    accept_unconverged,
-                )?))
+            #[pyo3(signature = (options = None))]
+            fn new(options: Option<PyNewtonOptions>) -> Self {
+                $py(options.map(|o| o.0).unwrap_or_default())
             }
 
-            /// One Newton iteration per step, full step, always accepted: the linearised
-            /// method of Baraff and Witkin (1998).
-            #[staticmethod]
-            fn linearized() -> Self {
-                $py(Newton {
-                    options: NewtonOptions::linearized(),
-                })
+            /// The Newton options.
+            #[getter]
+            fn options(&self) -> PyNewtonOptions {
+                PyNewtonOptions(self.0)
             }
 
-            /// The options as keyword arguments.
-            fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-                self.0.kwargs(py)
+            fn __repr__(&self) -> String {
+                format!("mote.{}({})", $name, PyNewtonOptions(self.0).__repr__())
             }
 
-            fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-                self.0.repr(py, $name)
-            }
-
-            fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-                (PyTuple::empty(py), self.0.kwargs(py)?).into_pyobject(py)
+            fn __getnewargs__(&self) -> (PyNewtonOptions,) {
+                (PyNewtonOptions(self.0),)
             }
 
             /// Whether the method solves a system each step (True).

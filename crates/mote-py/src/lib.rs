@@ -18,7 +18,10 @@ fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulation::PyState>()?;
     m.add_class::<simulation::PyStepStats>()?;
     m.add_class::<simulation::PyTrajectory>()?;
+    m.add_class::<simulation::PyEnergy>()?;
     m.add_class::<shapes::PyShape>()?;
+    m.add_class::<shapes::PyMaterial>()?;
+    m.add_function(wrap_pyfunction!(shapes::_material, m)?)?;
     m.add_class::<report::PyProblem>()?;
     m.add_class::<integrators::PyForwardEuler>()?;
     m.add_class::<integrators::PySymplecticEuler>()?;
@@ -26,6 +29,10 @@ fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<integrators::PyRk4>()?;
     m.add_class::<integrators::PyBackwardEuler>()?;
     m.add_class::<integrators::PyImplicitMidpoint>()?;
+    m.add_class::<integrators::PyNewtonOptions>()?;
+    m.add_class::<integrators::PyHessian>()?;
+    m.add_class::<integrators::PyLinearSolver>()?;
+    m.add_function(wrap_pyfunction!(integrators::integrators, m)?)?;
     m.add_function(wrap_pyfunction!(shapes::_make_shape, m)?)?;
     m.add_function(wrap_pyfunction!(scene::_scene_from_ops, m)?)?;
     m.add_function(wrap_pyfunction!(simulation::_simulation_from, m)?)?;

@@ -3,7 +3,7 @@
 //! Every successful call is also recorded (with copies of its converted arguments) so that a
 //! scene, and a simulation of it, can be pickled and rebuilt exactly.
 
-use mote_core::{Collider, Material, Particle, Real, Spring, Vec3};
+use mote_core::{Collider, Material, Particle, Real, Spring, Vec3, problems};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
@@ -11,6 +11,7 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 use crate::convert::{self, vectors_to_numpy};
 use crate::errors;
 use crate::force::PyForce;
+use crate::shapes::PyMaterial;
 
 /// A particle system under construction (see the `mote` package docs).
 #[pyclass(name = "Scene", module = "mote")]
@@ -235,24 +236,21 @@ impl PyScene {
         self.record(py, "pin", (array,).into_pyobject(py)?, None)
     }
 
-    /// Adds springs between `pairs` (S, 2), all or none; stiffness [N per unit strain],
+    /// Adds springs between `pairs` (S, 2), all or none; stiffness [N per unit strain] (given),
     /// damping [N s/m] and rest lengths [m] are scalars or (S,) arrays; a rest length that is
     /// None (or NaN in an array) is the current distance. Returns their indices.
-    #[pyo3(signature = (pairs, stiffness = None, damping = None, rest_lengths = None))]
+    #[pyo3(signature = (pairs, stiffness, damping = None, rest_lengths = None))]
     fn add_springs<'py>(
         &mut self,
         py: Python<'py>,
         pairs: &Bound<'py, PyAny>,
-        stiffness: Option<&Bound<'py, PyAny>>,
+        stiffness: &Bound<'py, PyAny>,
         damping: Option<&Bound<'py, PyAny>>,
         rest_lengths: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let (flat, _) = convert::indices(pairs, "pairs", Some(2))?;
         let s = flat.len() / 2;
-        let k = match stiffness {
-            Some(k) => convert::per_item(k, "stiffness", s)?,
-            None => vec![1e3; s],
-        };
+        let k = convert::per_item(stiffness, "stiffness", s)?;
         let c = match damping {
             Some(c) => convert::per_item(c, "damping", s)?,
             None => vec![0.0; s],
@@ -292,7 +290,7 @@ impl PyScene {
     }
 
     /// Adds one spring; returns its index.
-    #[pyo3(signature = (a, b, stiffness = 1e3, damping = 0.0, rest_length = None))]
+    #[pyo3(signature = (a, b, stiffness, damping = 0.0, rest_length = None))]
     fn add_spring(
         &mut self,
         py: Python<'_>,
@@ -309,24 +307,21 @@ impl PyScene {
             .map(|l| l.into_pyobject(py))
             .transpose()?
             .map(Bound::into_any);
-        let out = self.add_springs(py, &pairs, Some(&k), Some(&c), l.as_ref())?;
+        let out = self.add_springs(py, &pairs, &k, Some(&c), l.as_ref())?;
         let first: Vec<i64> = out.readonly_first()?;
         Ok(first[0])
     }
 
-    /// Adds a collider of `shape`; returns its index. `response` is "sticky", "inelastic"
-    /// (default) or "elastic", or give `restitution` e in [0, 1]; `friction` is Coulomb's mu.
-    /// `position`, `rotation` (axis times angle [rad]) place it; `velocity` and
-    /// `angular_velocity` make it kinematic.
-    #[pyo3(signature = (shape, *, restitution = None, friction = 0.0, response = None, position = None, rotation = None, velocity = None, angular_velocity = None))]
+    /// Adds a collider of `shape`; returns its index. `material` (a `mote.Material`, default
+    /// inelastic and frictionless) is how its surface responds; `position`, `rotation` (axis
+    /// times angle [rad]) place it; `velocity` and `angular_velocity` make it kinematic.
+    #[pyo3(signature = (shape, *, material = None, position = None, rotation = None, velocity = None, angular_velocity = None))]
     #[allow(clippy::too_many_arguments)]
     fn add_collider(
         &mut self,
         py: Python<'_>,
         shape: &Bound<'_, PyAny>,
-        restitution: Option<Real>,
-        friction: Real,
-        response: Option<&str>,
+        material: Option<PyMaterial>,
         position: Option<&Bound<'_, PyAny>>,
         rotation: Option<&Bound<'_, PyAny>>,
         velocity: Option<&Bound<'_, PyAny>>,
@@ -335,26 +330,10 @@ impl PyScene {
         let handle = crate::shapes::handle(shape).ok_or_else(|| {
             let given = shape.repr().map(|r| r.to_string()).unwrap_or_default();
             convert::input(format!(
-                "shape: expected a mote shape (mote.Plane(...), mote.Sphere(...), ...), got {given}"
+                "shape: expected a mote shape (mote.HalfSpace(...), mote.Sphere(...), ...), got {given}"
             ))
         })?;
-        let material = match (response, restitution) {
-            (None, None) | (Some("inelastic"), None) => Material::inelastic(),
-            (Some("elastic"), None) => Material::elastic(),
-            (Some("sticky"), None) => Material::sticky(),
-            (None, Some(e)) => Material::restitution(e),
-            (Some(r), None) => {
-                return Err(convert::input(format!(
-                    "response: expected 'sticky', 'inelastic' or 'elastic', got {r:?}"
-                )));
-            }
-            (Some(_), Some(_)) => {
-                return Err(convert::input(
-                    "give either response or restitution, not both".into(),
-                ));
-            }
-        }
-        .with_friction(friction);
+        let material = material.unwrap_or(PyMaterial(Material::default()));
         let get = |v: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Vec3> {
             v.map_or(Ok(Vec3::zeros()), |v| convert::vector(v, name))
         };
@@ -368,15 +347,13 @@ impl PyScene {
             .at(p)
             .rotated(r)
             .moving(v, w)
-            .with_material(material);
+            .with_material(material.0);
         let index = self
             .inner
             .add_collider(collider)
             .map_err(|e| errors::scene(py, e))?;
         let kwargs = PyDict::new(py);
-        kwargs.set_item("restitution", restitution)?;
-        kwargs.set_item("friction", friction)?;
-        kwargs.set_item("response", response)?;
+        kwargs.set_item("material", material)?;
         for (name, value) in [
             ("position", p),
             ("rotation", r),
@@ -392,6 +369,61 @@ impl PyScene {
             Some(kwargs),
         )?;
         Ok(index as i64)
+    }
+
+    /// Makes this empty scene Rust's ready-made scene `name` of `mote_core::problems`
+    /// ("cloth", "damped_cloth", "cloth_on_sphere", "chain") with its numeric arguments
+    /// (see `mote.problems`).
+    fn _problem(&mut self, py: Python<'_>, name: &str, values: Vec<Real>) -> PyResult<()> {
+        if self.inner.particle_count() > 0 || !self.ops.bind(py).is_empty() {
+            return Err(convert::input(
+                "a ready-made scene is built into an empty Scene".into(),
+            ));
+        }
+        let count = |x: Real, what: &str| -> PyResult<usize> {
+            if x.is_finite() && x >= 0.0 && x.fract() == 0.0 {
+                Ok(x as usize)
+            } else {
+                Err(convert::input(format!("{what}: expected a count, got {x}")))
+            }
+        };
+        let n = |need: usize| -> PyResult<()> {
+            if values.len() == need {
+                Ok(())
+            } else {
+                Err(convert::input(format!(
+                    "{name}: expected {need} arguments, got {}",
+                    values.len()
+                )))
+            }
+        };
+        let scene = match name {
+            "cloth" => {
+                n(2)?;
+                problems::cloth(count(values[0], "n")?, values[1])
+            }
+            "damped_cloth" => {
+                n(3)?;
+                problems::damped_cloth(count(values[0], "n")?, values[1], values[2])
+            }
+            "cloth_on_sphere" => {
+                n(2)?;
+                problems::cloth_on_sphere(count(values[0], "n")?, values[1])
+            }
+            "chain" => {
+                n(5)?;
+                problems::chain(count(values[0], "n")?, values[1], values[2], values[3], values[4])
+            }
+            other => {
+                return Err(convert::input(format!(
+                    "problem: unknown {other:?}; expected 'cloth', 'damped_cloth', 'cloth_on_sphere' or 'chain'"
+                )));
+            }
+        }
+        .map_err(|e| errors::scene(py, e))?;
+        self.inner = scene;
+        let args = (name, PyList::new(py, values)?).into_pyobject(py)?;
+        self.record(py, "_problem", args, None)
     }
 
     /// Adds a general force `fn(x, v, t) -> (N, 3)` [N]; `jacobian(x, v, t) -> (dfdx, dfdv)`,

@@ -1,10 +1,10 @@
 //! Collider shapes: `mote._mote._make_shape(kind, params)` builds the engine's shape (checked
 //! here, so a bad shape is refused when it is made); the Python classes in `mote.shapes`
-//! (`Plane`, `Sphere`, ...) hold it as `_handle`.
+//! (`HalfSpace`, `Sphere`, ...) hold it as `_handle`.
 
-use mote_core::{Real, Shape, Vec3};
+use mote_core::{Material, Real, Response, Shape, Vec3};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 
 use crate::convert;
 use crate::errors;
@@ -63,9 +63,9 @@ fn vec3(params: &Bound<'_, PyDict>, name: &str) -> PyResult<Vec3> {
 #[pyfunction]
 pub fn _make_shape(py: Python<'_>, kind: &str, params: &Bound<'_, PyDict>) -> PyResult<PyShape> {
     let shape = match kind {
-        "plane" => Shape::half_space(vec3(params, "normal")?, real(params, "offset")?),
+        "half_space" => Shape::half_space(vec3(params, "normal")?, real(params, "offset")?),
         "sphere" => Shape::sphere(real(params, "radius")?),
-        "box" => Shape::cuboid(vec3(params, "half_extents")?),
+        "cuboid" => Shape::cuboid(vec3(params, "half_extents")?),
         "capsule" => Shape::capsule(
             vec3(params, "a")?,
             vec3(params, "b")?,
@@ -124,4 +124,90 @@ pub fn _make_shape(py: Python<'_>, kind: &str, params: &Bound<'_, PyDict>) -> Py
     shape
         .map(|shape| PyShape { shape })
         .map_err(|e| errors::shape(py, e))
+}
+
+/// How a collider's surface responds to a particle that hits it (Rust's `Material`):
+/// `Material.sticky()`, `Material.inelastic()` (the default), `Material.elastic()` or
+/// `Material.restitution(e)` with e in [0, 1], each `.with_friction(mu)` for Coulomb
+/// friction mu >= 0. Checked when the collider is added.
+#[pyclass(name = "Material", module = "mote", frozen, eq, from_py_object)]
+#[derive(Clone, Copy, PartialEq)]
+pub struct PyMaterial(pub Material);
+
+#[pymethods]
+impl PyMaterial {
+    /// The particle stops relative to the surface.
+    #[staticmethod]
+    fn sticky() -> Self {
+        PyMaterial(Material::sticky())
+    }
+
+    /// The normal velocity is removed (e = 0).
+    #[staticmethod]
+    fn inelastic() -> Self {
+        PyMaterial(Material::inelastic())
+    }
+
+    /// The normal velocity is reversed (e = 1).
+    #[staticmethod]
+    fn elastic() -> Self {
+        PyMaterial(Material::elastic())
+    }
+
+    /// The normal velocity is reversed and scaled by the coefficient of restitution `e`.
+    #[staticmethod]
+    fn restitution(e: Real) -> Self {
+        PyMaterial(Material::restitution(e))
+    }
+
+    /// The same material with Coulomb friction coefficient `mu` (>= 0).
+    fn with_friction(&self, mu: Real) -> Self {
+        PyMaterial(self.0.with_friction(mu))
+    }
+
+    /// The coefficient of restitution, or None for a sticky surface.
+    #[getter]
+    fn restitution_coefficient(&self) -> Option<Real> {
+        match self.0.response {
+            Response::Sticky => None,
+            Response::Restitution(e) => Some(e),
+        }
+    }
+
+    /// Coulomb's friction coefficient.
+    #[getter]
+    fn friction(&self) -> Real {
+        self.0.friction
+    }
+
+    fn __repr__(&self) -> String {
+        let base = match self.0.response {
+            Response::Sticky => "mote.Material.sticky()".to_string(),
+            Response::Restitution(e) => format!("mote.Material.restitution({e})"),
+        };
+        if self.0.friction == 0.0 {
+            base
+        } else {
+            format!("{base}.with_friction({})", self.0.friction)
+        }
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let (e, mu) = match self.0.response {
+            Response::Sticky => (None, self.0.friction),
+            Response::Restitution(e) => (Some(e), self.0.friction),
+        };
+        let rebuild = py.import("mote._mote")?.getattr("_material")?;
+        (rebuild, (e, mu)).into_pyobject(py)
+    }
+}
+
+/// Rebuilds a material (pickling): restitution `e` (None: sticky) and friction `mu`.
+#[pyfunction]
+pub fn _material(e: Option<Real>, mu: Real) -> PyMaterial {
+    let m = match e {
+        None => Material::sticky(),
+        Some(e) => Material::restitution(e),
+    };
+    PyMaterial(m.with_friction(mu))
 }

@@ -1,6 +1,6 @@
 //! `mote.Simulation`, `mote.State`, `mote.StepStats` and `mote.Trajectory`.
 
-use mote_core::{Real, Simulation, State, StepStats, Vec3};
+use mote_core::{Energy, Real, Simulation, State, StepStats, Vec3};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
@@ -196,6 +196,45 @@ impl PyState {
     }
 }
 
+/// The mechanical energy of a state [J], by kind (Rust's `Energy`): `kinetic`,
+/// `gravitational` (free particles only) and `spring`; `total()` and `scale()`.
+#[pyclass(name = "Energy", module = "mote", frozen)]
+#[derive(Clone, Copy)]
+pub struct PyEnergy(pub Energy);
+
+#[pymethods]
+impl PyEnergy {
+    /// `sum 1/2 m |v|^2` [J].
+    #[getter]
+    fn kinetic(&self) -> Real {
+        self.0.kinetic
+    }
+    /// `-sum m g . x` [J].
+    #[getter]
+    fn gravitational(&self) -> Real {
+        self.0.gravitational
+    }
+    /// `sum k/(2l) (|d| - l)^2` [J].
+    #[getter]
+    fn spring(&self) -> Real {
+        self.0.spring
+    }
+    /// Kinetic + gravitational + spring [J].
+    fn total(&self) -> Real {
+        self.0.total()
+    }
+    /// Kinetic + spring + |gravitational| [J]: the size of the energy.
+    fn scale(&self) -> Real {
+        self.0.scale()
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "mote.Energy(kinetic={:e}, gravitational={:e}, spring={:e})",
+            self.0.kinetic, self.0.gravitational, self.0.spring
+        )
+    }
+}
+
 /// Frames recorded by `Simulation.run`: times (F,), positions and velocities (F, N, 3),
 /// total energies (F,) [J], and the StepStats of the run.
 #[pyclass(name = "Trajectory", module = "mote", frozen)]
@@ -234,7 +273,6 @@ pub struct PySimulation {
     sim: Simulation,
     /// "warn", "refuse" or "ignore".
     stability: &'static str,
-    warned: bool,
     energy_guard: Option<Real>,
     /// The scene's recorded calls (for pickling) and the integrator object.
     ops: Py<PyList>,
@@ -287,30 +325,34 @@ impl PySimulation {
         let inner = scene.inner.clone();
         // Preparing an implicit method builds its sparsity pattern and symbolic factorisation.
         let mut sim = py.detach(|| Simulation::with_boxed(inner, spec.build()));
-        sim.set_stability_check(if stability == "refuse" {
-            mote_core::StabilityCheck::Refuse
-        } else {
-            mote_core::StabilityCheck::Ignore
+        sim.set_stability_check(match stability {
+            "refuse" => mote_core::StabilityCheck::Refuse,
+            "warn" => mote_core::StabilityCheck::Collect,
+            _ => mote_core::StabilityCheck::Ignore,
         });
         sim.set_energy_guard(energy_guard);
         Ok(PySimulation {
             sim,
             stability,
-            warned: false,
             energy_guard,
             ops,
             integrator: object.unbind(),
         })
     }
 
+    /// Takes one step of `dt` [s] in Rust without the GIL and returns its StepStats. On
+    /// error the state is the one before the step.
+    fn step(&mut self, py: Python<'_>, dt: Real) -> PyResult<PyStepStats> {
+        self.advance(py, dt, 1)
+    }
+
     /// Takes `steps` steps of `dt` [s] in Rust without the GIL (a Python force callback takes
     /// it back while it runs) and returns their StepStats added up. On error the state is the
     /// one before the failing step.
-    #[pyo3(signature = (dt, steps = 1))]
-    fn step(&mut self, py: Python<'_>, dt: Real, steps: u64) -> PyResult<PyStepStats> {
-        self.check_stability(py, dt)?;
+    fn advance(&mut self, py: Python<'_>, dt: Real, steps: u64) -> PyResult<PyStepStats> {
         let sim = &mut self.sim;
-        let result = py.detach(|| sim.run(dt, steps));
+        let result = py.detach(|| sim.advance(dt, steps));
+        self.warn(py)?;
         match result {
             Ok(inner) => Ok(PyStepStats { inner }),
             Err(e) => Err(errors::step(py, e)),
@@ -327,65 +369,31 @@ impl PySimulation {
         dt: Real,
         record_every: u64,
     ) -> PyResult<PyTrajectory> {
-        if !(duration.is_finite() && duration >= 0.0) {
-            return Err(convert::input(format!(
-                "duration: must be finite and >= 0, got {duration}"
-            )));
-        }
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(errors::step(
-                py,
-                mote_core::StepError::InvalidTimeStep { dt },
-            ));
-        }
-        if record_every == 0 {
-            return Err(convert::input("record_every: must be >= 1, got 0".into()));
-        }
-        self.check_stability(py, dt)?;
-        let steps = (duration / dt).round() as u64;
         let n = self.sim.state().particle_count();
         let sim = &mut self.sim;
-        let recorded = py.detach(|| -> Result<_, mote_core::StepError> {
-            let frames = (steps / record_every + 1) as usize;
-            let (mut times, mut energies) =
-                (Vec::with_capacity(frames), Vec::with_capacity(frames));
-            let mut x = Vec::with_capacity(frames * n * 3);
-            let mut v = Vec::with_capacity(frames * n * 3);
-            let mut record = |sim: &Simulation| {
-                times.push(sim.state().time());
-                energies.push(sim.energy().total());
-                x.extend(sim.state().positions().iter().flat_map(|p| [p.x, p.y, p.z]));
-                v.extend(
-                    sim.state()
-                        .velocities()
-                        .iter()
-                        .flat_map(|p| [p.x, p.y, p.z]),
-                );
-            };
-            record(sim);
-            let mut total = StepStats::default();
-            for k in 1..=steps {
-                total += sim.step(dt)?;
-                if k % record_every == 0 {
-                    record(sim);
-                }
-            }
-            Ok((times, energies, x, v, total))
-        });
-        let (times, energies, x, v, total) = recorded.map_err(|e| errors::step(py, e))?;
-        let f = times.len();
+        let result = py.detach(|| sim.run(duration, dt, record_every));
+        self.warn(py)?;
+        let trajectory = result.map_err(|e| errors::step(py, e))?;
+        let f = trajectory.times.len();
+        let flat = |v: &[Vec3]| v.iter().flat_map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>();
+        let energies: Vec<Real> = trajectory.energies.iter().map(|e| e.total()).collect();
         Ok(PyTrajectory {
-            times: PyArray1::from_vec(py, times).into_any().unbind(),
-            positions: PyArray1::from_vec(py, x)
+            times: PyArray1::from_vec(py, trajectory.times).into_any().unbind(),
+            positions: PyArray1::from_vec(py, flat(&trajectory.positions))
                 .reshape([f, n, 3])?
                 .into_any()
                 .unbind(),
-            velocities: PyArray1::from_vec(py, v)
+            velocities: PyArray1::from_vec(py, flat(&trajectory.velocities))
                 .reshape([f, n, 3])?
                 .into_any()
                 .unbind(),
             energies: PyArray1::from_vec(py, energies).into_any().unbind(),
-            stats: Py::new(py, PyStepStats { inner: total })?,
+            stats: Py::new(
+                py,
+                PyStepStats {
+                    inner: trajectory.stats,
+                },
+            )?,
         })
     }
 
@@ -438,15 +446,9 @@ impl PySimulation {
         self.sim.set_state(state).map_err(|e| errors::step(py, e))
     }
 
-    /// Energy of the current state [J]: kinetic, gravitational, spring and total.
-    fn energy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let e = self.sim.energy();
-        let d = PyDict::new(py);
-        d.set_item("kinetic", e.kinetic)?;
-        d.set_item("gravitational", e.gravitational)?;
-        d.set_item("spring", e.spring)?;
-        d.set_item("total", e.total())?;
-        Ok(d)
+    /// Energy of the current state [J], by kind.
+    fn energy(&self) -> PyEnergy {
+        PyEnergy(self.sim.energy())
     }
 
     /// Total linear momentum (3,) [kg m/s].
@@ -492,22 +494,11 @@ impl PySimulation {
 }
 
 impl PySimulation {
-    /// With stability = "warn": a `StabilityWarning` (once) for a step above the stable step.
-    fn check_stability(&mut self, py: Python<'_>, dt: Real) -> PyResult<()> {
-        if self.stability != "warn" || self.warned || dt.is_nan() || dt <= 0.0 {
-            return Ok(());
-        }
-        let stable = self.stable_dt(py);
-        if dt > stable {
-            self.warned = true;
+    /// The warning Rust's stability check kept (stability = "warn"), as a `StabilityWarning`.
+    fn warn(&mut self, py: Python<'_>) -> PyResult<()> {
+        if let Some(warning) = self.sim.take_warning() {
             let category = py.import("mote._errors")?.getattr("StabilityWarning")?;
-            let message = mote_core::StepError::UnstableStep {
-                dt,
-                stable_dt: stable,
-                integrator: self.sim.integrator().name(),
-            }
-            .to_string();
-            let message = std::ffi::CString::new(message).expect("no NUL in the message");
+            let message = std::ffi::CString::new(warning.to_string()).expect("no NUL");
             PyErr::warn(py, &category, &message, 1)?;
         }
         Ok(())

@@ -134,10 +134,10 @@ impl Shape {
                 .iter()
                 .zip(["half_extents.x", "half_extents.y", "half_extents.z"])
         {
-            positive("box", name, *c)?;
+            positive("cuboid", name, *c)?;
         }
         Ok(Shape::solid(
-            "box",
+            "cuboid",
             SharedShape::cuboid(half_extents.x, half_extents.y, half_extents.z),
         ))
     }
