@@ -13,7 +13,6 @@
 
 #![cfg(feature = "collision")]
 
-#[cfg(feature = "collision")]
 use mote::{Collider, Material, Shape};
 use mote::{Particle, Real, Scene, Simulation, State, Vec3, VelocityVerlet};
 

@@ -6,7 +6,6 @@
 
 #[cfg(feature = "implicit")]
 use mote::BackwardEuler;
-#[cfg(feature = "collision")]
 use mote::{Collider, Material, Shape};
 use mote::{Particle, Real, Scene, Simulation, Vec3, VelocityVerlet, problems};
 

@@ -25,12 +25,9 @@ fn forward_euler_grows_by_one_plus_w2_dt2_per_step() {
     let e = energies(&mut sim, dt, 100);
     // For a linear oscillator the growth is exactly 1 + w^2 dt^2 per step.
     let expected = 1.0 + osc.omega().powi(2) * dt * dt;
+    // Each energy is a few flops on O(1) J: its rounding is ulps, and 1e-12 is 4500 of them.
     for pair in e.windows(2) {
-        let ratio = pair[1] / pair[0];
-        assert!(
-            (ratio - expected).abs() < 1e-12,
-            "ratio {ratio}, expected {expected}"
-        );
+        approx::assert_relative_eq!(pair[1] / pair[0], expected, max_relative = 1e-12);
     }
 }
 

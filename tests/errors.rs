@@ -496,6 +496,10 @@ fn a_closed_mesh_from_an_obj_file_has_an_inside() {
     std::fs::remove_file(&path).unwrap();
     assert!(shape.has_interior());
     let cube = Collider::new(shape);
-    assert!((cube.signed_distance(&Vec3::repeat(0.5), 0.0) + 0.5).abs() < 1e-12);
-    assert!((cube.signed_distance(&Vec3::new(0.5, 0.5, 2.0), 0.0) - 1.0).abs() < 1e-12);
+    // A projection on the faces of a unit cube: exact to a few ulps of 1 m.
+    let ulps = 16.0 * f64::EPSILON;
+    let centre = cube.signed_distance(&Vec3::repeat(0.5), 0.0);
+    approx::assert_abs_diff_eq!(centre, -0.5, epsilon = ulps);
+    let above = cube.signed_distance(&Vec3::new(0.5, 0.5, 2.0), 0.0);
+    approx::assert_abs_diff_eq!(above, 1.0, epsilon = ulps);
 }

@@ -4,8 +4,7 @@
 
 #![cfg(feature = "implicit")]
 
-#[cfg(feature = "implicit")]
-use mote::{BackwardEuler, ImplicitMidpoint, NewtonOptions};
+use mote::{BackwardEuler, Hessian, ImplicitMidpoint, NewtonOptions};
 use mote::{Integrator, Particle, Scene, Simulation, Spring, Vec3, problems};
 
 fn pendulum() -> Scene {
@@ -73,10 +72,10 @@ fn newton_converges_quadratically_on_a_smooth_problem() {
 fn cloth_converges_in_every_step_for_k_from_1e3_to_1e9() {
     for k in [1e3, 1e5, 1e7, 1e9] {
         let mut sim = Simulation::new(problems::cloth(10, k).unwrap(), BackwardEuler::default());
+        // With the default options an unconverged step is an error: the unwrap is the test.
         let stats = sim
             .advance(1.0 / 60.0, 30)
             .unwrap_or_else(|e| panic!("k = {k:e}: {e}"));
-        assert!(stats.converged);
         println!(
             "k = {k:e}: {:.1} Newton iterations per step",
             stats.newton_iterations as f64 / 30.0
@@ -108,44 +107,58 @@ fn a_damped_spring_settling_to_rest_converges_in_every_step() {
     for integrator in integrators {
         let name = integrator.name();
         let mut sim = Simulation::with_boxed(scene.clone(), integrator);
-        let stats = sim
-            .advance(1e-2, 1000)
+        // An unconverged step is an error with the default options.
+        sim.advance(1e-2, 1000)
             .unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert!(stats.converged);
     }
 }
 
-/// cloth-32 at k = 1e3 buckles as it falls: the exact Newton matrix is indefinite and the
-/// projected one's factor preconditions truncated CG on it. Before that (and before the
-/// merit's rounding counted the positions) step 6 ran out of iterations; with the projected
-/// step alone every step converged in 14.5 iterations on average; with the truncated CG,
-/// 10.2; with the predicted tensions as well, 9.5 (measured). The bound of 12 leaves room for rounding-level changes of the path
-/// through this nonconvex problem, and fails if the inner iteration stops helping.
+/// Newton iterations over 30 steps of `scene` at dt = 1/60 s with `hessian`, and the
+/// statistics of the run (every step must converge).
+fn iterations(scene: &Scene, hessian: Hessian) -> mote::StepStats {
+    let options = NewtonOptions {
+        hessian,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(scene.clone(), BackwardEuler::new(options));
+    sim.advance(1.0 / 60.0, 30).unwrap()
+}
+
+/// cloth-32 at k = 1e3 buckles as it falls: the exact Newton matrix is indefinite, and the
+/// projected one's factor preconditions Newton–CG on it. Every step converges, and the
+/// Newton–CG directions take far fewer iterations than the projected (quasi-Newton) matrix
+/// alone: measured 9.5 against 24.9 per step. Two thirds fails if the inner iteration stops
+/// helping, and leaves room for the rounding-level changes of the path through this
+/// nonconvex problem that a different build makes.
 #[test]
 fn buckling_cloth_32_converges_in_every_step() {
-    let steps = 30;
-    let mut sim = Simulation::new(problems::cloth(32, 1e3).unwrap(), BackwardEuler::default());
-    let stats = sim.advance(1.0 / 60.0, steps).unwrap();
-    assert!(stats.converged && stats.projection_fallbacks > 0 && stats.linear_iterations > 0);
-    let per_step = stats.newton_iterations as f64 / steps as f64;
-    assert!(per_step <= 12.0, "{per_step} Newton iterations per step");
+    let scene = problems::cloth(32, 1e3).unwrap();
+    let exact = iterations(&scene, Hessian::ExactWithFallback);
+    assert!(exact.projection_fallbacks > 0 && exact.linear_iterations > 0);
+    let projected = iterations(&scene, Hessian::Projected);
+    assert!(
+        3 * exact.newton_iterations <= 2 * projected.newton_iterations,
+        "{} against {} Newton iterations",
+        exact.newton_iterations,
+        projected.newton_iterations
+    );
 }
 
 /// Strong dampers next to light masses (cloth-20, c = 1 N s/m, so `dt c / m` = 67): the
 /// dampers' directions turn with the positions, which the incremental potential holds fixed.
-/// Without that derivative in the Newton operator, 5 of these 30 steps ran past 200
-/// iterations (and step 26 of cloth-100 at the benchmark's c = 0.01 past 2000); with it, 6.7
-/// iterations per step (measured). The bound of 10 fails if the derivative is dropped.
+/// The Newton operator includes that derivative (without it, 5 of these 30 steps ran past 200
+/// iterations); the projected quasi-Newton matrix does not. Measured 6.1 against 11.6
+/// iterations per step; two thirds fails if the derivative is dropped.
 #[test]
 fn strongly_damped_cloth_converges_in_every_step() {
-    let steps = 30;
     let scene = problems::damped_cloth(20, 1e3, 1.0).unwrap();
-    let mut sim = Simulation::new(scene, BackwardEuler::default());
-    let stats = sim.advance(1.0 / 60.0, steps).unwrap();
-    let per_step = stats.newton_iterations as f64 / steps as f64;
+    let exact = iterations(&scene, Hessian::ExactWithFallback);
+    let projected = iterations(&scene, Hessian::Projected);
     assert!(
-        stats.converged && per_step <= 10.0,
-        "{per_step} Newton iterations per step"
+        3 * exact.newton_iterations <= 2 * projected.newton_iterations,
+        "{} against {} Newton iterations",
+        exact.newton_iterations,
+        projected.newton_iterations
     );
 }
 
@@ -185,7 +198,8 @@ fn a_stiff_pendulum_far_from_the_origin_falls() {
 fn stiff_chain_settling_at_a_small_step_converges_in_every_step() {
     let scene = problems::chain(20, 1e5, 0.01, 0.01, 0.05).unwrap();
     let mut sim = Simulation::new(scene, BackwardEuler::default());
-    assert!(sim.advance(1e-4, 10_000).unwrap().converged);
+    // An unconverged step is an error with the default options.
+    sim.advance(1e-4, 10_000).unwrap();
 }
 
 /// A net of structural springs alone (20 x 20 particles of 1/400 kg, k = 1e9, pinned at two
@@ -193,8 +207,9 @@ fn stiff_chain_settling_at_a_small_step_converges_in_every_step() {
 /// transverse stiffness taken at the tension its length gives, Newton took 315, 239 and 245
 /// iterations in the first three steps (the lengths an iterate overshoots to make that
 /// stiffness far too large); at the tension the linearisation predicts, 143, 6 and 7
-/// (measured). The bound of 20 on the later steps fails with the former. The net must also
-/// barely stretch, and fall, held only at its corners.
+/// (measured). So the later steps take under a tenth of the first one's iterations, which
+/// fails with the former (a ratio of 0.76). The net must also barely stretch, and fall, held
+/// only at its corners.
 #[test]
 fn a_stiff_structural_net_converges_in_every_step() {
     let n = 20;
@@ -229,11 +244,18 @@ fn a_stiff_structural_net_converges_in_every_step() {
     let steps = 3;
     let dt = 1.0 / 60.0;
     let mut sim = Simulation::new(scene.clone(), BackwardEuler::default());
-    for step in 0..steps {
-        let stats = sim.step(dt).unwrap_or_else(|e| panic!("{e}"));
-        println!("step {step}: {} Newton iterations", stats.newton_iterations);
-        assert!(step == 0 || stats.newton_iterations <= 20);
-    }
+    let counts: Vec<u64> = (0..steps)
+        .map(|_| {
+            sim.step(dt)
+                .unwrap_or_else(|e| panic!("{e}"))
+                .newton_iterations
+        })
+        .collect();
+    println!("Newton iterations per step: {counts:?}");
+    assert!(
+        counts[1..].iter().all(|&c| 10 * c < counts[0]),
+        "{counts:?}"
+    );
     let x = sim.state().positions();
     let strain = scene
         .springs()

@@ -55,7 +55,9 @@ fn oscillator_blows_up_at_the_estimated_step() {
     let osc = Oscillator::UNIT;
     let scene = osc.scene();
     let w = mote::stability::frequency_estimate(&scene, &scene.initial_state());
-    assert!((w.omega_max - osc.omega()).abs() < 1e-12 * osc.omega());
+    // One spring: power iteration is exact from its first product, to the rounding of a few
+    // flops (1e-12 leaves 4500 ulps).
+    approx::assert_relative_eq!(w.omega_max, osc.omega(), max_relative = 1e-12);
     for (name, make) in explicit_methods() {
         let dt = mote::stability::stable_dt(&scene, make().as_ref());
         assert!(

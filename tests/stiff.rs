@@ -5,7 +5,6 @@
 
 #![cfg(feature = "implicit")]
 
-#[cfg(feature = "implicit")]
 use mote::{BackwardEuler, ImplicitMidpoint};
 use mote::{ForwardEuler, Integrator, Simulation, StepError, problems};
 
@@ -25,8 +24,8 @@ fn stays_bounded(integrator: impl Integrator + 'static) {
     let e0 = sim.energy().total();
     let length = N as f64 * SPACING;
     for _ in 0..120 {
-        let stats = sim.step(DT).unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert!(stats.converged);
+        // An unconverged Newton step is an error with the default options.
+        sim.step(DT).unwrap_or_else(|e| panic!("{name}: {e}"));
         for x in sim.state().positions() {
             // Bounded: no particle further from the anchor than the stretched chain could
             // reach (the static stretch is ~1e-7 of its length).
@@ -89,7 +88,6 @@ fn hanging_stiff_chain_at_rest_converges_at_the_round_off_floor() {
         let mut sim = Simulation::with_boxed(scene.clone(), integrator);
         sim.set_state(sim_state.clone()).unwrap();
         let stats = sim.advance(DT, 60).unwrap();
-        assert!(stats.converged);
         // At equilibrium the first residual is already round-off: at most a couple of
         // iterations per step.
         assert!(

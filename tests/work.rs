@@ -69,7 +69,6 @@ fn implicit_step_without_springs_needs_no_factorisation() {
         assert_eq!(stats.jacobian_assemblies, 1, "{name}");
         assert_eq!(stats.factorizations, 0, "{name}");
         assert_eq!(stats.linear_iterations, 0, "{name}");
-        assert!(stats.converged);
     }
 }
 
@@ -108,7 +107,7 @@ fn implicit_step_with_springs_factorises_once_per_newton_iteration() {
         .step(1.0 / 60.0)
         .unwrap();
     assert_eq!(stats.factorizations, 0);
-    assert!(stats.linear_iterations > 0 && stats.converged);
+    assert!(stats.linear_iterations > 0);
 }
 
 #[cfg(feature = "implicit")]

@@ -479,3 +479,45 @@ mod tests {
         assert_eq!(stuck, Vec3::zeros());
     }
 }
+
+#[cfg(test)]
+mod pass_tests {
+    use super::*;
+    use crate::collision::{Material, Shape};
+
+    /// A point crossing the ground y = 0 at constant velocity, halfway through the step.
+    fn crossing(material: Material) -> (Option<Motion>, StepStats) {
+        let ground = Collider::new(Shape::half_space(Vec3::y(), 0.0).unwrap());
+        let pass = CollisionPass::new(&[ground.with_material(material)]);
+        let v = Vec3::new(1.0, -10.0, 0.0);
+        let motion = Motion {
+            x0: Vec3::new(0.0, 1.0, 0.0),
+            v0: v,
+            x1: Vec3::new(0.2, -1.0, 0.0),
+            v1: v,
+        };
+        let mut stats = StepStats::default();
+        (
+            pass.resolve_particle(motion, 0.0, 0.0, 0.2, &mut stats),
+            stats,
+        )
+    }
+
+    /// The pass works on colliders alone: an inelastic hit stops the normal motion at the
+    /// surface (kept `SKIN` outside) and keeps the tangential one; an elastic hit mirrors the
+    /// motion about the surface. Tolerances: a few ulps of the 1 m scale.
+    #[test]
+    fn time_of_impact_response_without_a_scene() {
+        let ulps = 8.0 * Real::EPSILON;
+        let (stopped, stats) = crossing(Material::inelastic());
+        let stopped = stopped.expect("a hit");
+        assert_eq!((stats.contacts, stats.collision_substeps), (1, 1));
+        assert!((stopped.x1.y - SKIN).abs() <= ulps, "{:?}", stopped.x1);
+        assert!((stopped.x1.x - 0.2).abs() <= ulps);
+        assert_eq!(stopped.v1, Vec3::new(1.0, 0.0, 0.0));
+        let (bounced, _) = crossing(Material::elastic());
+        let bounced = bounced.expect("a hit");
+        assert!((bounced.x1 - Vec3::new(0.2, 1.0 + SKIN, 0.0)).norm() <= ulps);
+        assert_eq!(bounced.v1, Vec3::new(1.0, 10.0, 0.0));
+    }
+}

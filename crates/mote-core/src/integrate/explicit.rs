@@ -38,6 +38,37 @@ impl Buffers {
     }
 }
 
+/// The [`Integrator`] impl of an explicit method with inherent `prepare_for` and `advance`.
+macro_rules! explicit_integrator {
+    ($ty:ident, $name:literal, $limit:expr) => {
+        impl Integrator for $ty {
+            fn name(&self) -> &'static str {
+                $name
+            }
+            fn is_implicit(&self) -> bool {
+                false
+            }
+            fn stability_limit(&self) -> Option<Real> {
+                Some($limit)
+            }
+            fn prepare(&mut self, scene: &Scene) {
+                self.prepare_for(scene);
+            }
+            fn step(
+                &mut self,
+                scene: &Scene,
+                state: &State,
+                out: &mut State,
+                dt: Real,
+            ) -> Result<StepStats, StepError> {
+                check_step(scene, state, dt)?;
+                self.prepare_for(scene);
+                self.advance(scene, state, out, dt)
+            }
+        }
+    };
+}
+
 /// Forward (explicit) Euler: `x' = x + dt v`, `v' = v + dt f(x, v)/m`.
 ///
 /// First order; its energy grows by about `1 + w^2 dt^2` per step on an oscillator of angular
@@ -53,31 +84,20 @@ impl ForwardEuler {
     pub fn new() -> Self {
         Self::default()
     }
-}
 
-impl Integrator for ForwardEuler {
-    fn name(&self) -> &'static str {
-        "forward Euler"
-    }
-    fn is_implicit(&self) -> bool {
-        false
-    }
-
-    fn stability_limit(&self) -> Option<Real> {
-        Some(0.0)
-    }
-    fn prepare(&mut self, scene: &Scene) {
+    /// Builds the buffers for `scene` unless they fit it.
+    fn prepare_for(&mut self, scene: &Scene) {
         self.buffers.prepare(scene);
     }
-    fn step(
+
+    /// The step, its arguments checked and the buffers prepared.
+    fn advance(
         &mut self,
         scene: &Scene,
         state: &State,
         out: &mut State,
         dt: Real,
     ) -> Result<StepStats, StepError> {
-        check_step(scene, state, dt)?;
-        self.prepare(scene);
         out.advance_from(state, dt);
         let f = &mut self.buffers.f;
         let (x, v) = (state.positions(), state.velocities());
@@ -93,6 +113,8 @@ impl Integrator for ForwardEuler {
     }
 }
 
+explicit_integrator!(ForwardEuler, "forward Euler", 0.0);
+
 /// Symplectic (semi-implicit) Euler: `v' = v + dt f(x, v)/m`, `x' = x + dt v'`.
 ///
 /// First order, symplectic: the energy of an undamped oscillator stays bounded while
@@ -107,31 +129,20 @@ impl SymplecticEuler {
     pub fn new() -> Self {
         Self::default()
     }
-}
 
-impl Integrator for SymplecticEuler {
-    fn name(&self) -> &'static str {
-        "symplectic Euler"
-    }
-    fn is_implicit(&self) -> bool {
-        false
-    }
-
-    fn stability_limit(&self) -> Option<Real> {
-        Some(2.0)
-    }
-    fn prepare(&mut self, scene: &Scene) {
+    /// Builds the buffers for `scene` unless they fit it.
+    fn prepare_for(&mut self, scene: &Scene) {
         self.buffers.prepare(scene);
     }
-    fn step(
+
+    /// The step, its arguments checked and the buffers prepared.
+    fn advance(
         &mut self,
         scene: &Scene,
         state: &State,
         out: &mut State,
         dt: Real,
     ) -> Result<StepStats, StepError> {
-        check_step(scene, state, dt)?;
-        self.prepare(scene);
         out.advance_from(state, dt);
         let f = &mut self.buffers.f;
         let (x, v) = (state.positions(), state.velocities());
@@ -146,6 +157,8 @@ impl Integrator for SymplecticEuler {
         Ok(stats)
     }
 }
+
+explicit_integrator!(SymplecticEuler, "symplectic Euler", 2.0);
 
 /// Velocity Verlet (leapfrog): `v+ = v + dt/2 a(x, v)`, `x' = x + dt v+`,
 /// `v' = v+ + dt/2 a(x', v+)`.
@@ -170,33 +183,22 @@ impl VelocityVerlet {
     pub fn new() -> Self {
         Self::default()
     }
-}
 
-impl Integrator for VelocityVerlet {
-    fn name(&self) -> &'static str {
-        "velocity Verlet"
-    }
-    fn is_implicit(&self) -> bool {
-        false
-    }
-
-    fn stability_limit(&self) -> Option<Real> {
-        Some(2.0)
-    }
-    fn prepare(&mut self, scene: &Scene) {
+    /// Builds the buffers for `scene` unless they fit it.
+    fn prepare_for(&mut self, scene: &Scene) {
         if self.buffers.prepare(scene) {
             self.cached = 0;
         }
     }
-    fn step(
+
+    /// The step, its arguments checked and the buffers prepared.
+    fn advance(
         &mut self,
         scene: &Scene,
         state: &State,
         out: &mut State,
         dt: Real,
     ) -> Result<StepStats, StepError> {
-        check_step(scene, state, dt)?;
-        self.prepare(scene);
         let mut evaluations = 0;
         let (x, v) = (state.positions(), state.velocities());
         let f = &mut self.buffers.f;
@@ -237,6 +239,8 @@ impl Integrator for VelocityVerlet {
     }
 }
 
+explicit_integrator!(VelocityVerlet, "velocity Verlet", 2.0);
+
 /// The classical fourth-order Runge-Kutta method on `(x, v)`: four force evaluations per
 /// step, for accuracy comparisons. Not symplectic: on an undamped oscillator its energy
 /// decays slowly (as `dt^6` per period).
@@ -252,34 +256,23 @@ impl Rk4 {
     pub fn new() -> Self {
         Self::default()
     }
-}
 
-impl Integrator for Rk4 {
-    fn name(&self) -> &'static str {
-        "RK4"
-    }
-    fn is_implicit(&self) -> bool {
-        false
-    }
-
-    fn stability_limit(&self) -> Option<Real> {
-        Some(2.0 * std::f64::consts::SQRT_2)
-    }
-    fn prepare(&mut self, scene: &Scene) {
+    /// Builds the buffers for `scene` unless they fit it.
+    fn prepare_for(&mut self, scene: &Scene) {
         if self.buffers.prepare(scene) {
             self.xs = vec![Vec3::zeros(); scene.particle_count()];
             self.vs = vec![Vec3::zeros(); scene.particle_count()];
         }
     }
-    fn step(
+
+    /// The step, its arguments checked and the buffers prepared.
+    fn advance(
         &mut self,
         scene: &Scene,
         state: &State,
         out: &mut State,
         dt: Real,
     ) -> Result<StepStats, StepError> {
-        check_step(scene, state, dt)?;
-        self.prepare(scene);
         out.advance_from(state, dt);
         let step = out.step();
         let (x, v) = (state.positions(), state.velocities());
@@ -322,3 +315,5 @@ impl Integrator for Rk4 {
         Ok(stats)
     }
 }
+
+explicit_integrator!(Rk4, "RK4", 2.0 * std::f64::consts::SQRT_2);

@@ -73,3 +73,50 @@ impl NewtonSolver {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{NewtonOptions, NewtonSolver, StepProblem};
+    use super::*;
+    use crate::math::Vec3;
+    use crate::scene::{Particle, Scene};
+
+    /// One free particle of mass 2 kg and nothing else: `E(w) = m/2 |w - v|^2`, a quadratic
+    /// whose Newton step from `w = v + 1 m/s` is exactly `-1 m/s`. Returns the step fraction
+    /// the line search takes along `scale` times that step, and its backtracks.
+    fn search(scale: Real) -> (Real, u64) {
+        let mut scene = Scene::new();
+        scene
+            .add_particle(Particle::new(Vec3::zeros()).with_mass(2.0))
+            .unwrap();
+        let (x, v) = (vec![Vec3::zeros()], vec![Vec3::zeros()]);
+        let problem = StepProblem {
+            scene: &scene,
+            x: &x,
+            v: &v,
+            h: 0.1,
+            t: 0.0,
+            step: 1,
+        };
+        let mut solver = NewtonSolver::new(&scene, NewtonOptions::default());
+        solver.w[0] = Vec3::x();
+        let mut merit = solver.evaluate(&problem, false).unwrap();
+        solver.accept_trial();
+        // gradient = -r = -m (w - v); the correction is `scale` Newton steps.
+        solver.gradient.copy_from_slice(&[-2.0, 0.0, 0.0]);
+        solver.rhs.copy_from_slice(&[-scale, 0.0, 0.0]);
+        let mut stats = StepStats::default();
+        let alpha = solver
+            .line_search(&problem, &mut merit, &mut stats)
+            .unwrap();
+        (alpha, stats.line_search_backtracks)
+    }
+
+    /// On a 1-D quadratic the Newton step is taken whole; three times it overshoots to
+    /// `E = 4 E0` and is halved once, to `E = E0/4`, which Armijo accepts (exact in binary).
+    #[test]
+    fn line_search_on_a_quadratic() {
+        assert_eq!(search(1.0), (1.0, 0));
+        assert_eq!(search(3.0), (0.5, 1));
+    }
+}

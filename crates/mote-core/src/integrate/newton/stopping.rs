@@ -45,3 +45,50 @@ impl NewtonSolver {
 fn max_norm(w: &[Vec3]) -> Real {
     w.iter().fold(0.0, |m, wi| m.max(wi.amax()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{NewtonOptions, NewtonSolver, StepProblem};
+    use super::*;
+    use crate::scene::{Particle, Scene, Spring};
+
+    /// A bob hanging at rest at its static equilibrium on a stiff spring (k = 1e9 N, l = 1 m),
+    /// 1e6 m from the origin: the residual there is the rounding of the strain alone, which
+    /// the round-off floor accepts with no relative tolerance at all; 1 mm/s away from rest
+    /// the residual is far above the floor.
+    #[test]
+    fn the_round_off_floor_accepts_rounding_and_nothing_more() {
+        let (k, l, m, g) = (1e9, 1.0, 1.0, 9.8);
+        let top = Vec3::new(1e6, 1e6, 0.0);
+        let stretch = m * g * l / k;
+        let mut scene = Scene::new();
+        scene.set_gravity(Vec3::new(0.0, -g, 0.0)).unwrap();
+        scene.add_particle(Particle::new(top).pinned()).unwrap();
+        let bob = top - Vec3::y() * (l + stretch);
+        scene.add_particle(Particle::new(bob).with_mass(m)).unwrap();
+        scene
+            .add_spring(Spring::new(0, 1, k).with_rest_length(l))
+            .unwrap();
+        let state = scene.initial_state();
+        let problem = StepProblem {
+            scene: &scene,
+            x: state.positions(),
+            v: state.velocities(),
+            h: 1.0 / 60.0,
+            t: 0.0,
+            step: 1,
+        };
+        let mut solver = NewtonSolver::new(&scene, NewtonOptions::default());
+        solver.evaluate(&problem, false).unwrap();
+        solver.accept_trial();
+        assert!(
+            solver.residual_norm(&problem) > 0.0,
+            "rounding leaves a residual"
+        );
+        assert!(solver.converged(&problem, 0.0));
+        solver.w[1] = Vec3::new(0.0, 1e-3, 0.0);
+        solver.evaluate(&problem, false).unwrap();
+        solver.accept_trial();
+        assert!(!solver.converged(&problem, 0.0));
+    }
+}
