@@ -124,6 +124,18 @@ fn iterations(scene: &Scene, hessian: Hessian) -> mote::StepStats {
     sim.advance(1.0 / 60.0, 30).unwrap()
 }
 
+/// The default Newton (`exact`, its statistics on `scene`) takes at most two thirds of the
+/// iterations of the projected quasi-Newton matrix on the same run.
+fn at_most_two_thirds_of_projected(scene: &Scene, exact: &mote::StepStats) {
+    let projected = iterations(scene, Hessian::Projected);
+    assert!(
+        3 * exact.newton_iterations <= 2 * projected.newton_iterations,
+        "{} against {} Newton iterations",
+        exact.newton_iterations,
+        projected.newton_iterations
+    );
+}
+
 /// cloth-32 at k = 1e3 buckles as it falls: the exact Newton matrix is indefinite, and the
 /// projected one's factor preconditions Newton–CG on it. Every step converges, and the
 /// Newton–CG directions take far fewer iterations than the projected (quasi-Newton) matrix
@@ -135,13 +147,7 @@ fn buckling_cloth_32_converges_in_every_step() {
     let scene = problems::cloth(32, 1e3).unwrap();
     let exact = iterations(&scene, Hessian::ExactWithFallback);
     assert!(exact.projection_fallbacks > 0 && exact.linear_iterations > 0);
-    let projected = iterations(&scene, Hessian::Projected);
-    assert!(
-        3 * exact.newton_iterations <= 2 * projected.newton_iterations,
-        "{} against {} Newton iterations",
-        exact.newton_iterations,
-        projected.newton_iterations
-    );
+    at_most_two_thirds_of_projected(&scene, &exact);
 }
 
 /// Strong dampers next to light masses (cloth-20, c = 1 N s/m, so `dt c / m` = 67): the
@@ -153,13 +159,7 @@ fn buckling_cloth_32_converges_in_every_step() {
 fn strongly_damped_cloth_converges_in_every_step() {
     let scene = problems::damped_cloth(20, 1e3, 1.0).unwrap();
     let exact = iterations(&scene, Hessian::ExactWithFallback);
-    let projected = iterations(&scene, Hessian::Projected);
-    assert!(
-        3 * exact.newton_iterations <= 2 * projected.newton_iterations,
-        "{} against {} Newton iterations",
-        exact.newton_iterations,
-        projected.newton_iterations
-    );
+    at_most_two_thirds_of_projected(&scene, &exact);
 }
 
 /// Far from the origin a very stiff spring's round-off floor (64 eps times the size of the

@@ -114,9 +114,8 @@ fn axpy(y: &mut [Real], a: Real, x: &[Real]) {
 /// of the damper forces `f_a = -c (w_rel . u) u`: their directions `u` turn with the positions
 /// (`E` holds them fixed, so `H` lacks this). Per damper, `G = (h^2 c/|d|) [u (P w_rel)^T +
 /// (w_rel . u) P]` on `p_a - p_b`, `P = I - u u^T`. Leaving it out makes Newton stall where
-/// dampers are strong next to the masses (cloth-20 at c = 1 N s/m: 5 of 30 steps past 200
-/// iterations without it, 6.7 iterations per step with it); its antisymmetric part cannot
-/// enter a symmetric solver, and measured no better through GMRES.
+/// dampers are strong next to the masses (`tests/newton.rs`; the measurements are in
+/// `benches/README.md`); its antisymmetric part cannot enter a symmetric solver.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn newton_operator(
     full: &BlockMatrix,
