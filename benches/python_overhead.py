@@ -1,5 +1,5 @@
 """Python overhead: one call of one step on a 1-particle scene, and cloth-100 with symplectic
-Euler, `step(dt, steps=1000)` per step, to compare with the criterion bench
+Euler, `advance(dt, 1000)` per step, to compare with the criterion bench
 `cloth/explicit/symplectic_euler/100` (same scene, same dt, 200 steps per iteration).
 
     python benches/python_overhead.py
@@ -35,7 +35,7 @@ def main() -> None:
     steps = 1000
     elapsed = best(lambda: big.advance(dt, steps), 3)
     per_particle_step = elapsed / (steps * n * n)
-    print(f"cloth-{n}, symplectic Euler, step(dt, steps={steps}): {elapsed / steps * 1e3:.3f} ms/step, "
+    print(f"cloth-{n}, symplectic Euler, advance(dt, {steps}): {elapsed / steps * 1e3:.3f} ms/step, "
           f"{per_particle_step * 1e9:.1f} ns per particle-step")
 
 

@@ -45,7 +45,10 @@ fn sliding_particle_stops_after_the_coulomb_distance() {
     let exact = v0 * v0 / (2.0 * mu * G);
     println!("stopped at {:.5} m (exact {exact:.5} m)", x.x);
     assert!((x.x - exact).abs() < 2.0 * v0 * dt, "slid {} m", x.x);
-    assert!(v.x.abs() < 1e-12 && (0.0..1e-6).contains(&x.y));
+    // Stopped: friction clamps the tangential speed to 0 (ulps of 2 m/s remain at most); it
+    // rests on the ground, below its 1e-6 m start height and above the surface.
+    approx::assert_abs_diff_eq!(v.x, 0.0, epsilon = 1e-12);
+    assert!((0.0..1e-6).contains(&x.y), "y = {}", x.y);
     assert!(stats.contacts > 0 && stats.time_of_impact_queries > 0);
 }
 
@@ -206,6 +209,9 @@ fn particles_land_on_every_shape() {
             println!("{name}, radius {radius}: at {x:?}, distance {d:e}");
             assert!(stats.contacts >= 1, "{name}: never hit");
             assert!(x.y < start.y - 0.5, "{name}: did not fall");
+            // At rest on the surface: the contact is kept SKIN (1e-9 m) outside, and parry's
+            // casts against meshes and hulls are accurate to its own tolerance, well below
+            // 1e-6 m.
             assert!(
                 (d - radius).abs() < 1e-6,
                 "{name}, radius {radius}: distance {d:e}"
@@ -233,11 +239,10 @@ fn elastic_bounce_reflects_about_the_outward_normal() {
     let after = sim.state().velocities()[0];
     assert_eq!(stats.contacts, 1);
     let expected = v - n * (2.0 * v.dot(&n));
-    assert!(
-        (after - expected).norm() < 1e-12,
-        "{after:?} vs {expected:?}"
-    );
-    assert!((after.norm() - v.norm()).abs() < 1e-12);
+    // The elastic response is a few flops on speeds of O(1) m/s: ulps, and 1e-12 is 4500.
+    let ulps = 1e-12;
+    approx::assert_abs_diff_eq!(after, expected, epsilon = ulps);
+    approx::assert_abs_diff_eq!(after.norm(), v.norm(), epsilon = ulps);
 }
 
 /// Sticky: the particle stops at the contact point.
@@ -252,8 +257,9 @@ fn sticky_stops_at_the_contact_point() {
     let mut sim = Simulation::new(scene, VelocityVerlet::new());
     sim.advance(1e-2, 10).unwrap();
     let x = sim.state().positions()[0];
-    // The straight path meets y = 0 at t = 0.05 s, x = 0.15 m.
-    assert!((x - Vec3::new(0.15, 0.0, 0.0)).norm() < 1e-8, "{x:?}");
+    // The straight path meets y = 0 at t = 0.05 s, x = 0.15 m; the particle sticks there, SKIN
+    // (1e-9 m) above the surface: 1e-8 m is ten skins.
+    approx::assert_abs_diff_eq!(x, Vec3::new(0.15, 0.0, 0.0), epsilon = 1e-8);
     assert_eq!(sim.state().velocities()[0], Vec3::zeros());
 }
 
@@ -273,6 +279,7 @@ fn a_fast_particle_does_not_tunnel_through_a_thin_plate() {
         let mut sim = Simulation::new(scene, VelocityVerlet::new());
         sim.advance(1.0 / 60.0, 10).unwrap();
         let y = sim.state().positions()[0].y;
+        // On the plate's top face (0.5 mm), its radius and a skin (1e-9 m) above it.
         assert!(
             (y - 0.0005 - radius).abs() < 1e-6,
             "radius {radius}: y = {y}"
@@ -324,8 +331,10 @@ fn a_moving_plane_pushes_a_particle_along() {
     sim.advance(1e-2, 100).unwrap();
     let x = sim.state().positions()[0];
     let v = sim.state().velocities()[0];
-    assert!((x.x - 1.0).abs() < 1e-6, "x = {x:?}");
-    assert!((v - Vec3::x()).norm() < 1e-9, "v = {v:?}");
+    // After 1 s the plane is at x = 1 m and the particle on it, a skin (1e-9 m) ahead, moving
+    // with it: the inelastic response gives it the surface's velocity, to ulps of 1 m/s.
+    approx::assert_abs_diff_eq!(x.x, 1.0, epsilon = 1e-6);
+    approx::assert_abs_diff_eq!(v, Vec3::x(), epsilon = 1e-9);
     assert!(wall.signed_distance(&x, 1.0) >= 0.0);
 }
 
@@ -442,6 +451,8 @@ fn a_placed_half_space_is_the_same_surface_as_its_normal_and_offset() {
         sim.state().positions()[0]
     };
     let (a, b) = (land(placed.clone()), land(direct));
-    assert!((a - b).norm() < 1e-12, "{a:?} vs {b:?}");
-    assert!((placed.signed_distance(&a, 1.0) - 1e-9).abs() < 1e-12);
+    // The two half-spaces are the same plane, its pose composed two ways: the landing points
+    // agree to ulps of 2 m (1e-12 is 2000 of them), one skin (1e-9 m) above the surface.
+    approx::assert_abs_diff_eq!(a, b, epsilon = 1e-12);
+    approx::assert_abs_diff_eq!(placed.signed_distance(&a, 1.0), 1e-9, epsilon = 1e-12);
 }
