@@ -238,18 +238,27 @@ impl CollisionPass {
         };
         let offset = proj.point - p;
         let distance = offset.length();
-        let normal = if inside {
-            if distance > 0.0 {
-                offset / distance
+        let (point, normal) = if inside {
+            if distance > 0.0 && distance.is_finite() {
+                (proj.point, offset / distance)
             } else {
-                feature_normal(shape, p)?
+                // A point with no nearest direction (the centre of a ball): leave along a
+                // fixed axis, to where a ray from inside first crosses the boundary.
+                match feature_normal(shape, p).filter(|n| n.is_finite() && *n != Vector::ZERO) {
+                    Some(n) if proj.point.is_finite() => (proj.point, n),
+                    _ => {
+                        let up = Vector::Y;
+                        let exit = shape.cast_local_ray(&Ray::new(p, up), Real::MAX, false)?;
+                        (p + up * exit, up)
+                    }
+                }
             }
         } else if distance < r && distance > 0.0 {
-            -offset / distance
+            (proj.point, -offset / distance)
         } else {
             return None;
         };
-        let target = proj.point + normal * (r + SKIN);
+        let target = point + normal * (r + SKIN);
         Some((
             nalgebra(pose.transform_point(target)),
             nalgebra(pose.rotation * normal),

@@ -197,6 +197,28 @@ pub enum StepError {
         /// Its value.
         value: Real,
     },
+    /// A run's duration is not a whole number of its steps.
+    #[error("duration {duration} s is not a whole number of steps of {dt} s")]
+    NotWholeSteps {
+        /// The duration asked for \[s\].
+        duration: Real,
+        /// The step \[s\].
+        dt: Real,
+    },
+    /// A run would take more steps than a count can hold exactly (2^53).
+    #[error("duration / dt = {steps:e} steps: more than a run can count (2^53)")]
+    TooManySteps {
+        /// `duration / dt`.
+        steps: Real,
+    },
+    /// A run's frames do not fit in memory.
+    #[error(
+        "the run's frames need {bytes} bytes, more than can be had: record fewer frames (record_every) or a shorter run"
+    )]
+    OutOfMemory {
+        /// Bytes the frames need.
+        bytes: u128,
+    },
     /// A state given to the simulation has a non-finite position or velocity.
     #[error("state: particles[{particle}] {quantity} is not finite")]
     InvalidState {

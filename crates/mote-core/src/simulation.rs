@@ -39,7 +39,38 @@ pub struct Trajectory {
     pub stats: StepStats,
 }
 
+/// The most steps a run takes: 2^53, the largest count every step of which an `f64` time
+/// can tell apart.
+const MAX_STEPS: Real = 9_007_199_254_740_992.0;
+
+/// How far from a whole number of steps `duration / dt` may be, relative to it: the rounding
+/// of the division, with room (2.0 / 1e-3 is 1999.9999999999998).
+const WHOLE_STEPS: Real = 1e-9;
+
 impl Trajectory {
+    /// Reserves room for `frames` frames of `particles` particles, or says how much memory
+    /// they need.
+    fn reserve(&mut self, particles: usize, frames: u64) -> Result<(), StepError> {
+        let frames = usize::try_from(frames).unwrap_or(usize::MAX);
+        let bytes = (frames as u128)
+            * (2 * particles * std::mem::size_of::<Vec3>()
+                + std::mem::size_of::<Real>()
+                + std::mem::size_of::<Energy>()) as u128;
+        let vectors = frames.checked_mul(particles);
+        let fits = vectors.is_some_and(|v| {
+            self.positions.try_reserve_exact(v).is_ok()
+                && self.velocities.try_reserve_exact(v).is_ok()
+                && self.times.try_reserve_exact(frames).is_ok()
+                && self.energies.try_reserve_exact(frames).is_ok()
+        });
+        if fits {
+            Ok(())
+        } else {
+            *self = Trajectory::default();
+            Err(StepError::OutOfMemory { bytes })
+        }
+    }
+
     /// Appends the simulation's current state as a frame.
     fn record(&mut self, sim: &Simulation) {
         let state = sim.state();
@@ -179,16 +210,22 @@ impl Simulation {
     /// Takes `steps` steps of `dt` \[s\] and returns their statistics added up. On error the
     /// state is the one before the failing step.
     pub fn advance(&mut self, dt: Real, steps: u64) -> Result<StepStats, StepError> {
-        let mut total = StepStats::default();
+        // No step taken is no step unconverged.
+        let mut total = StepStats {
+            converged: true,
+            ..Default::default()
+        };
         for _ in 0..steps {
             total += self.step(dt)?;
         }
         Ok(total)
     }
 
-    /// Runs for `duration` \[s\] (rounded to a whole number of steps of `dt` \[s\]),
-    /// recording the state every `record_every` steps, and the state it starts from, into a
-    /// [`Trajectory`]. On error the state is the one before the failing step.
+    /// Runs for `duration` \[s\], a whole number of steps of `dt` \[s\], recording the state
+    /// every `record_every` steps, and the state it starts from, into a [`Trajectory`]. The
+    /// frames are reserved first: a run they cannot fit in memory is refused with
+    /// [`StepError::OutOfMemory`] before any step. On error the state is the one before the
+    /// failing step.
     ///
     /// ```
     /// use mote_core::{Particle, Scene, Simulation, SymplecticEuler, Vec3};
@@ -223,8 +260,18 @@ impl Simulation {
                 value: 0.0,
             });
         }
-        let steps = (duration / dt).round() as u64;
+        // Finite and positive arguments: the ratio is a number (infinite past f64::MAX).
+        let ratio = duration / dt;
+        let steps = ratio.round();
+        if steps > MAX_STEPS {
+            return Err(StepError::TooManySteps { steps: ratio });
+        }
+        if (ratio - steps).abs() > WHOLE_STEPS * steps.max(1.0) {
+            return Err(StepError::NotWholeSteps { duration, dt });
+        }
+        let steps = steps as u64;
         let mut trajectory = Trajectory::default();
+        trajectory.reserve(self.state.particle_count(), steps / record_every + 1)?;
         trajectory.record(self);
         for k in 1..=steps {
             trajectory.stats += self.step(dt)?;

@@ -1,6 +1,7 @@
 //! Rust errors to Python exceptions (`mote._errors`), in one exhaustive match per error type.
 
 use mote_core::{Quantity, SceneError, ShapeError, StepError};
+use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 
 use crate::force::PyCallbackError;
@@ -198,6 +199,16 @@ pub fn step(py: Python<'_>, e: StepError) -> PyErr {
             vec![("particle", v(particle)), ("quantity", v(quantity))],
         ),
         StepError::InvalidTime { time } => ("StateError", vec![("time", v(time))]),
+        StepError::NotWholeSteps { duration, dt } => {
+            ("InputError", vec![("duration", v(duration)), ("dt", v(dt))])
+        }
+        StepError::TooManySteps { steps } => ("InputError", vec![("steps", v(steps))]),
+        StepError::OutOfMemory { bytes } => {
+            let bytes = u64::try_from(*bytes).unwrap_or(u64::MAX);
+            let error = PyMemoryError::new_err(message);
+            let _ = error.value(py).setattr("bytes", bytes);
+            return error;
+        }
         StepError::InvalidRun { parameter, value } => (
             "InputError",
             vec![("parameter", v(parameter)), ("value", v(value))],

@@ -196,6 +196,9 @@ impl PyState {
     }
 }
 
+/// How long a call runs in Rust before it takes the GIL back to check for signals (Ctrl-C).
+const SIGNAL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(50);
+
 /// The mechanical energy of a state [J], by kind (Rust's `Energy`): `kinetic`,
 /// `gravitational` (free particles only) and `spring`; `total()` and `scale()`.
 #[pyclass(name = "Energy", module = "mote", frozen)]
@@ -349,13 +352,38 @@ impl PySimulation {
     /// Takes `steps` steps of `dt` [s] in Rust without the GIL (a Python force callback takes
     /// it back while it runs) and returns their StepStats added up. On error the state is the
     /// one before the failing step.
+    ///
+    /// The GIL is taken back about every 50 ms of work to check for signals: Ctrl-C raises
+    /// `KeyboardInterrupt` with the state at the last completed step.
     fn advance(&mut self, py: Python<'_>, dt: Real, steps: u64) -> PyResult<PyStepStats> {
-        let sim = &mut self.sim;
-        let result = py.detach(|| sim.advance(dt, steps));
-        self.warn(py)?;
-        match result {
-            Ok(inner) => Ok(PyStepStats { inner }),
-            Err(e) => Err(errors::step(py, e)),
+        let mut total = StepStats {
+            converged: true,
+            ..Default::default()
+        };
+        let mut done = 0;
+        loop {
+            let sim = &mut self.sim;
+            let (chunk, result) = py.detach(|| {
+                let started = std::time::Instant::now();
+                let mut chunk = StepStats::default();
+                while done + chunk.steps < steps && started.elapsed() < SIGNAL_INTERVAL {
+                    match sim.step(dt) {
+                        Ok(stats) => chunk += stats,
+                        Err(e) => return (chunk, Err(e)),
+                    }
+                }
+                (chunk, Ok(()))
+            });
+            done += chunk.steps;
+            if chunk.steps > 0 {
+                total += chunk;
+            }
+            self.warn(py)?;
+            result.map_err(|e| errors::step(py, e))?;
+            if done >= steps {
+                return Ok(PyStepStats { inner: total });
+            }
+            py.check_signals()?;
         }
     }
 

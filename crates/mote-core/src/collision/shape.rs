@@ -318,6 +318,16 @@ impl Shape {
                     format!("parts[{i}] is a {} without an inside", part.kind),
                 ));
             }
+            if part.shape.as_composite_shape().is_some() {
+                // parry queries panic on a composite shape inside a compound.
+                return Err(degenerate(
+                    SHAPE,
+                    format!(
+                        "parts[{i}] is a {}, which cannot be a part (no nested meshes or compounds): add it as a collider of its own",
+                        part.kind
+                    ),
+                ));
+            }
             let pose = Pose::from_parts(glam(&position), rotation(&axis_angle));
             placed.push((pose * part.local, part.shape));
         }
@@ -384,6 +394,8 @@ fn signed_volume(vertices: &[Vec3], triangles: &[[usize; 3]]) -> Real {
 fn parse_obj(text: &str) -> Result<(Vec<Vec3>, Vec<[usize; 3]>), String> {
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
+    // A UTF-8 byte-order mark would otherwise hide the first line's keyword.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (number, line) in text.lines().enumerate() {
         let at = |what: &str| format!("line {}: {what}", number + 1);
         let mut words = line.split_whitespace();
@@ -473,6 +485,9 @@ mod tests {
         assert_eq!(v.len(), 4);
         assert_eq!(t, vec![[0, 1, 2], [0, 2, 3]]);
         assert!(parse_obj("v 0 0\n").unwrap_err().starts_with("line 1"));
+        // A byte-order mark keeps the first vertex.
+        let (v, _) = parse_obj("\u{feff}v 1 2 3\nv 0 0 0\n").unwrap();
+        assert_eq!(v, [Vec3::new(1.0, 2.0, 3.0), Vec3::zeros()]);
         assert!(parse_obj("v 0 0 0\nf 1 2 0\n").is_err());
     }
 

@@ -113,8 +113,8 @@ impl Prepared {
 }
 
 /// Ends a step: the check for non-finite values (which must not reach the collision queries),
-/// then the collision pass (only when the scene has colliders). Returns whether the
-/// collision pass changed `out`.
+/// then the collision pass (only when the scene has colliders), and the check again after it
+/// where it changed `out`. Returns whether the collision pass changed `out`.
 pub(crate) fn finish_step(
     prepared: &Prepared,
     scene: &Scene,
@@ -127,7 +127,12 @@ pub(crate) fn finish_step(
     #[cfg(feature = "collision")]
     {
         let pass = &prepared.collisions;
-        Ok(!pass.is_empty() && contact::resolve(pass, scene, state, out, dt, stats))
+        let touched = !pass.is_empty() && contact::resolve(pass, scene, state, out, dt, stats);
+        if touched {
+            // The response cannot make a finite state non-finite (an extreme collider could).
+            check_finite(out)?;
+        }
+        Ok(touched)
     }
     #[cfg(not(feature = "collision"))]
     {

@@ -64,8 +64,11 @@ impl NewtonSolver {
                         return Ok(alpha);
                     }
                 }
-                Err(e) if !search => return Err(e),
-                Err(_) => {}
+                // A trial too long for the forces to stay finite is a reason to backtrack;
+                // a user force's own error is not (it goes back to the caller unchanged).
+                Err(e @ StepError::Diverged { .. }) if !search => return Err(e),
+                Err(StepError::Diverged { .. }) => {}
+                Err(e) => return Err(e),
             }
             alpha *= 0.5;
             backtracks += 1;

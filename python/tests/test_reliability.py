@@ -1,0 +1,45 @@
+"""Reliability (issue 15): long calls stop on Ctrl-C, runs are checked before they start, and
+shapes parry cannot query are refused, never a panic, a hang or an abort."""
+
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+
+import mote
+import mote.problems as problems
+
+
+def test_a_long_advance_stops_on_ctrl_c_at_a_completed_step():
+    sim = mote.Simulation(problems.cloth(32, 1e3), "symplectic_euler")
+    timer = threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        sim.advance(1e-5, 10**12)
+    timer.join()
+    assert 0 < sim.step_count < 10**12
+    assert np.all(np.isfinite(sim.positions)) and np.all(np.isfinite(sim.velocities))
+    assert sim.time == pytest.approx(sim.step_count * 1e-5, rel=1e-9)
+
+
+def test_runs_are_checked_before_they_start():
+    sim = mote.Simulation(problems.cloth(32, 1e3), "velocity_verlet")
+    with pytest.raises(mote.InputError, match="more than a run can count"):
+        sim.run(1e300, 1e-300)
+    with pytest.raises(mote.InputError, match="not a whole number of steps") as info:
+        sim.run(1.0, 0.3)
+    assert (info.value.duration, info.value.dt) == (1.0, 0.3)
+    with pytest.raises(MemoryError) as info:
+        sim.run(86400.0, 1e-4)
+    assert info.value.bytes > 4e13
+    assert sim.step_count == 0
+    assert sim.advance(1e-4, 0).converged
+
+
+def test_a_compound_of_meshes_or_compounds_is_a_shape_error():
+    ball = (mote.Sphere(0.5), (0, 0, 0), (0, 0, 0))
+    inner = mote.Compound([ball])
+    with pytest.raises(mote.ShapeError, match=r"parts\[1\] is a compound"):
+        mote.Compound([ball, (inner, (1, 0, 0), (0, 0, 0))])

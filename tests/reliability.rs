@@ -1,0 +1,200 @@
+//! Reliability: inputs at the edges of what the engine accepts end in a finite state or a
+//! typed error, never a NaN reported as success, a swallowed error or a hang (issue 15).
+
+#![cfg(all(feature = "collision", feature = "implicit"))]
+
+use mote::{
+    BackwardEuler, Collider, Force, ForceError, Integrator, Particle, Real, Scene, Shape,
+    Simulation, StepError, Vec3, VelocityVerlet,
+};
+
+/// A point particle at the exact centre of a sphere, moving: the projection out of the sphere
+/// has no direction there. The step must end with the particle outside (or fail typed), not
+/// with NaN reported as success.
+#[test]
+fn a_particle_at_the_centre_of_a_sphere_is_pushed_out_finitely() {
+    for integrator in [
+        Box::new(VelocityVerlet::new()) as Box<dyn Integrator>,
+        Box::new(BackwardEuler::default()),
+    ] {
+        let mut scene = Scene::new();
+        scene
+            .add_particle(Particle::new(Vec3::zeros()).with_velocity(Vec3::new(1.0, 0.0, 0.0)))
+            .unwrap();
+        let ball = Collider::new(Shape::sphere(0.5).unwrap());
+        scene.add_collider(ball.clone()).unwrap();
+        let mut sim = Simulation::with_boxed(scene, integrator);
+        sim.step(0.01).unwrap();
+        let x = sim.state().positions()[0];
+        assert!(x.iter().all(|c| c.is_finite()), "{x:?}");
+        assert!(
+            ball.signed_distance(&x, 0.01) >= 0.0,
+            "still inside at {x:?}"
+        );
+    }
+}
+
+/// Colliders at the edges of the numbers (radius 1e308 or 1e-300 about a particle at the
+/// centre, a box spinning at 1e308 rad/s): every step ends in a finite state or a typed
+/// divergence error that leaves the state as it was, never NaN reported as success.
+#[test]
+fn extreme_colliders_end_in_a_finite_state_or_a_typed_error() {
+    let colliders = [
+        Collider::new(Shape::sphere(1e308).unwrap()),
+        Collider::new(Shape::sphere(1e-300).unwrap()),
+        Collider::new(Shape::cuboid(Vec3::repeat(0.5)).unwrap())
+            .moving(Vec3::zeros(), Vec3::new(0.0, 1e308, 0.0)),
+    ];
+    for collider in colliders {
+        let mut scene = Scene::new();
+        scene
+            .add_particle(Particle::new(Vec3::new(0.1, 0.0, 0.0)).with_velocity(Vec3::x()))
+            .unwrap();
+        scene.add_collider(collider.clone()).unwrap();
+        let mut sim = Simulation::new(scene, VelocityVerlet::new());
+        for _ in 0..3 {
+            let before = sim.state().clone();
+            match sim.step(0.01) {
+                Ok(_) => {
+                    let s = sim.state();
+                    assert!(s.first_non_finite().is_none(), "{collider:?}: {s:?}");
+                }
+                Err(StepError::Diverged { .. }) => assert_eq!(sim.state(), &before),
+                Err(e) => panic!("{collider:?}: {e}"),
+            }
+        }
+    }
+}
+
+/// A user force that fails once, on its second evaluation: in an implicit step that is the
+/// line search's first trial. The failure is the force's, not a sign of a too-long step: it
+/// must come back as `StepError::Force`, not be taken for a reason to backtrack.
+#[derive(Debug, Default)]
+struct FailsOnce(std::sync::atomic::AtomicUsize);
+
+impl Force for FailsOnce {
+    fn add_forces(
+        &self,
+        _: Real,
+        _: &[Vec3],
+        _: &[Vec3],
+        _: &mut [Vec3],
+    ) -> Result<(), ForceError> {
+        let calls = self.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        if calls == 1 {
+            Err("interrupted".into())
+        } else {
+            Ok(())
+        }
+    }
+
+    /// A constant force: its Jacobian is zero (so Newton evaluates it only at iterates and
+    /// trials, not for finite differences).
+    fn add_jacobian(
+        &self,
+        _: Real,
+        _: &[Vec3],
+        _: &[Vec3],
+        _: &mut mote::Jacobian<'_>,
+    ) -> Option<Result<(), ForceError>> {
+        Some(Ok(()))
+    }
+}
+
+#[test]
+fn a_force_failing_in_a_line_search_trial_is_reported() {
+    let mut scene = Scene::new();
+    scene.set_gravity(Vec3::new(0.0, -9.8, 0.0)).unwrap();
+    scene.add_particle(Particle::new(Vec3::zeros())).unwrap();
+    scene.add_force(FailsOnce::default()).unwrap();
+    let mut sim = Simulation::new(scene, BackwardEuler::default());
+    let before = sim.state().clone();
+    match sim.step(0.01) {
+        Err(StepError::Force {
+            force: 0, source, ..
+        }) => assert_eq!(source.to_string(), "interrupted"),
+        other => panic!("expected the force's error, got {other:?}"),
+    }
+    assert_eq!(sim.state(), &before);
+}
+
+/// parry cannot query a composite shape (a triangle mesh, a height field, a compound) inside
+/// a compound: such a part is refused when the compound is built, naming the part.
+#[test]
+fn a_compound_refuses_meshes_and_compounds_as_parts() {
+    let cube: Vec<Vec3> = (0..8)
+        .map(|i| {
+            Vec3::new(
+                (i & 1) as Real,
+                ((i >> 1) & 1) as Real,
+                ((i >> 2) & 1) as Real,
+            )
+        })
+        .collect();
+    let faces = [
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    let mesh = Shape::trimesh(&cube, &faces).unwrap();
+    assert!(mesh.has_interior());
+    let ball = || (Vec3::zeros(), Vec3::zeros(), Shape::sphere(0.5).unwrap());
+    let inner = Shape::compound(vec![ball()]).unwrap();
+    for (part, kind) in [(mesh, "triangle mesh"), (inner, "compound")] {
+        let parts = vec![ball(), (Vec3::x(), Vec3::zeros(), part)];
+        match Shape::compound(parts) {
+            Err(mote::ShapeError::Degenerate {
+                shape: "compound",
+                reason,
+            }) => {
+                assert!(
+                    reason.starts_with(&format!("parts[1] is a {kind}")),
+                    "{reason}"
+                );
+            }
+            other => panic!("{kind} part: {other:?}"),
+        }
+    }
+}
+
+/// A run's counts are checked before it starts: a step count past 2^53 (which saturated, and
+/// ran for ever), a duration that is no whole number of steps (which stopped short without a
+/// word), frames that cannot fit in memory (which aborted the process); and zero steps are
+/// zero unconverged steps.
+#[test]
+fn runs_are_refused_before_they_start_when_their_counts_are_wrong() {
+    let cloth = || mote::problems::cloth(32, 1e3).unwrap();
+    let mut sim = Simulation::new(cloth(), VelocityVerlet::new());
+    let start = sim.state().clone();
+    assert!(matches!(
+        sim.run(1e300, 1e-300, 1),
+        Err(StepError::TooManySteps { steps }) if steps == 1e300 / 1e-300
+    ));
+    assert!(matches!(
+        sim.run(1.0, 0.3, 1),
+        Err(StepError::NotWholeSteps {
+            duration: 1.0,
+            dt: 0.3
+        })
+    ));
+    // A day at 1e-4 s of cloth-32: 8.6e8 frames of 1024 particles, about 4e13 bytes.
+    match sim.run(86_400.0, 1e-4, 1) {
+        Err(StepError::OutOfMemory { bytes }) => assert!(bytes > 4e13 as u128, "{bytes}"),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(sim.state(), &start);
+    assert!(sim.advance(1e-4, 0).unwrap().converged);
+    // A whole number of steps to rounding runs (3e-4 / 1e-4 = 2.9999999999999996), below the
+    // stable step of 1.4e-4 s.
+    assert_eq!(3e-4 / 1e-4, 2.9999999999999996);
+    assert_eq!(sim.run(3e-4, 1e-4, 1).unwrap().times.len(), 4);
+}
