@@ -198,3 +198,38 @@ fn runs_are_refused_before_they_start_when_their_counts_are_wrong() {
     assert_eq!(3e-4 / 1e-4, 2.9999999999999996);
     assert_eq!(sim.run(3e-4, 1e-4, 1).unwrap().times.len(), 4);
 }
+
+/// Numbers whose derived quantities overflow are refused when the scene is built: a mass
+/// whose inverse is infinite (1e-320 kg, which never moved under the implicit methods), a
+/// spring whose Hooke constant `k/l` is (1e10 N on 1e-300 m); and a half-space normal
+/// of 1e308 components, whose norm overflowed (it became an inert plane), is as good as one
+/// of 1e-200 components (refused as zero before) or a unit one.
+#[test]
+fn derived_quantities_that_overflow_are_refused_or_scaled() {
+    let mut scene = Scene::new();
+    let tiny = Particle::new(Vec3::zeros()).with_mass(1e-320);
+    assert!(matches!(
+        scene.add_particle(tiny),
+        Err(mote::SceneError::InvalidMass { particle: 0, .. })
+    ));
+    scene
+        .add_particles([Particle::new(Vec3::zeros()), Particle::new(Vec3::x())])
+        .unwrap();
+    let spring = mote::Spring::new(0, 1, 1e10).with_rest_length(1e-300);
+    assert!(matches!(
+        scene.add_spring(spring),
+        Err(mote::SceneError::InvalidStiffness { spring: 0, .. })
+    ));
+    assert_eq!(scene.spring_count(), 0);
+    let below = Vec3::new(0.0, -1.0, 0.0);
+    for normal in [Vec3::new(1e308, 1e308, 0.0), Vec3::new(1e-200, 1e-200, 0.0)] {
+        let ground = Collider::new(Shape::half_space(normal, 0.0).unwrap());
+        let unit = Collider::new(Shape::half_space(Vec3::new(1.0, 1.0, 0.0), 0.0).unwrap());
+        // Both a unit normal's plane, to rounding of a few ulps of 1 m.
+        approx::assert_abs_diff_eq!(
+            ground.signed_distance(&below, 0.0),
+            unit.signed_distance(&below, 0.0),
+            epsilon = 1e-15
+        );
+    }
+}

@@ -44,6 +44,10 @@ def main(argv: "list[str] | None" = None) -> int:
     commands.add_parser("report", help="mote report accuracy|stability [--out DIR] [--quick] ...")
     args = parser.parse_args(argv)
     if args.command == "demo":
+        if args.n < 2:
+            parser.error(f"--n: the cloth needs at least 2 x 2 particles, got {args.n}")
+        if not args.seconds > 0:
+            parser.error(f"--seconds: must be > 0, got {args.seconds}")
         return demo(args.n, args.stiffness, args.seconds)
     return 2
 

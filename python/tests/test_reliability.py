@@ -43,3 +43,20 @@ def test_a_compound_of_meshes_or_compounds_is_a_shape_error():
     inner = mote.Compound([ball])
     with pytest.raises(mote.ShapeError, match=r"parts\[1\] is a compound"):
         mote.Compound([ball, (inner, (1, 0, 0), (0, 0, 0))])
+
+
+def test_a_cloth_too_small_is_a_scene_error():
+    for n in [0, 1]:
+        with pytest.raises(mote.SceneError, match="cloth size n") as info:
+            problems.cloth(n)
+        assert info.value.value == n
+
+
+@pytest.mark.parametrize("args, message", [(["--seconds", "0"], "--seconds: must be > 0"), (["--n", "0"], "--n: the cloth needs")])
+def test_the_demo_refuses_bad_arguments_without_a_traceback(args, message):
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-m", "mote", "demo", *args], capture_output=True, text=True)
+    assert result.returncode == 2 and message in result.stderr
+    assert "Traceback" not in result.stderr

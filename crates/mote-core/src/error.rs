@@ -32,9 +32,10 @@ impl fmt::Display for Quantity {
 /// A scene description was refused. Each variant names the culprit.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
-    /// A particle's mass is negative, zero or not finite (pin the particle to make it immovable).
+    /// A particle's mass is negative, zero, not finite, or so small that its inverse is not
+    /// (pin the particle to make it immovable).
     #[error(
-        "particles[{particle}]: mass must be finite and > 0 (pin the particle instead), got {mass}"
+        "particles[{particle}]: mass must be finite and > 0 with a finite inverse (pin the particle instead), got {mass}"
     )]
     InvalidMass {
         /// Index the particle has (or would have had).
@@ -87,8 +88,10 @@ pub enum SceneError {
         /// The rest length \[m\].
         rest_length: Real,
     },
-    /// A spring's stiffness is negative or not finite.
-    #[error("springs[{spring}]: stiffness must be finite and >= 0, got {stiffness}")]
+    /// A spring's stiffness is negative or not finite, or its Hooke constant `k/l` is not.
+    #[error(
+        "springs[{spring}]: stiffness must be finite and >= 0, and finite over the rest length, got {stiffness}"
+    )]
     InvalidStiffness {
         /// Index the spring has (or would have had).
         spring: usize,

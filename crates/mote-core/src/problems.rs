@@ -70,7 +70,12 @@ pub fn cloth_on_sphere(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
 }
 
 fn cloth_grid(n: usize, stiffness: Real, damping: Real, pinned: bool) -> Result<Scene, SceneError> {
-    assert!(n >= 2, "cloth needs n >= 2");
+    if n < 2 {
+        return Err(SceneError::InvalidParameter {
+            name: "cloth size n (at least 2)",
+            value: n as Real,
+        });
+    }
     let mut scene = Scene::new();
     scene.set_gravity(GRAVITY)?;
     let h = 1.0 / (n - 1) as Real;

@@ -238,7 +238,8 @@ impl Scene {
         let particles: Vec<Particle> = particles.into_iter().collect();
         for (offset, p) in particles.iter().enumerate() {
             let particle = start + offset;
-            if !(p.mass.is_finite() && p.mass > 0.0) {
+            // The inverse mass must be finite too: below ~1e-308 kg it is not.
+            if !(p.mass.is_finite() && p.mass > 0.0 && (1.0 / p.mass).is_finite()) {
                 return Err(SceneError::InvalidMass {
                     particle,
                     mass: p.mass,
@@ -320,7 +321,8 @@ impl Scene {
                     rest_length: l,
                 });
             }
-            if !(s.stiffness.is_finite() && s.stiffness >= 0.0) {
+            // The Hooke constant k/l must be finite too (k = 1e10 on l = 1e-300 is not).
+            if !(s.stiffness.is_finite() && s.stiffness >= 0.0 && (s.stiffness / l).is_finite()) {
                 return Err(SceneError::InvalidStiffness {
                     spring,
                     stiffness: s.stiffness,

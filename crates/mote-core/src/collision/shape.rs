@@ -109,12 +109,15 @@ impl Shape {
     pub fn half_space(normal: Vec3, offset: Real) -> Result<Self, ShapeError> {
         finite("half-space", "normal", normal.as_slice())?;
         finite("half-space", "offset", &[offset])?;
-        let norm = normal.norm();
-        if norm == 0.0 {
+        // Scaled by its largest component first, so that neither 1e308 nor 1e-200 components
+        // overflow or underflow the norm.
+        let largest = normal.amax();
+        if largest == 0.0 {
             return Err(degenerate("half-space", "normal is zero"));
         }
+        let scaled = normal / largest;
         // parry's half-space passes through its frame's origin: shift it by the offset.
-        let n = normal / norm;
+        let n = scaled / scaled.norm();
         let mut plane = Shape::solid("half-space", SharedShape::halfspace(glam(&n)));
         plane.local = Pose::from_translation(glam(&(n * offset)));
         plane.plane = Some(n);
