@@ -60,3 +60,23 @@ def test_the_demo_refuses_bad_arguments_without_a_traceback(args, message):
     result = subprocess.run([sys.executable, "-m", "mote", "demo", *args], capture_output=True, text=True)
     assert result.returncode == 2 and message in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_pinned_takes_booleans_or_indices_and_refuses_the_rest():
+    scene = mote.Scene()
+    scene.add_particles(np.zeros((3, 3)), pinned=[0, 1])
+    assert scene.pinned.tolist() == [True, True, False]
+    scene.add_particles(np.zeros((2, 3)), pinned=[False, True])
+    assert scene.pinned.tolist()[3:] == [False, True]
+    scene.add_particles(np.zeros((2, 3)), pinned=True)
+    for bad in ["False", [0.5], [2]]:
+        with pytest.raises(mote.InputError, match="pinned"):
+            scene.add_particles(np.zeros((2, 3)), pinned=bad)
+    assert scene.particle_count == 7
+
+
+def test_an_index_past_2_63_is_named_as_it_was_given():
+    scene = mote.Scene()
+    scene.add_particles(np.zeros((2, 3)))
+    with pytest.raises(mote.SceneError, match=f"particle index {2**63} out of range"):
+        scene.pin(2**63)

@@ -92,18 +92,27 @@ pub fn indices(
         return Err(shape_mismatch(name, &expected, &shape));
     }
     let flat = array.call_method0("ravel")?;
-    let values: Vec<i64> = if empty {
-        Vec::new()
-    } else {
-        flat.call_method1("astype", ("int64",))?.extract()?
-    };
-    let mut out = Vec::with_capacity(values.len());
-    for (k, v) in values.into_iter().enumerate() {
-        if v < 0 {
-            return Err(input(format!("{name}[{k}]: index must be >= 0, got {v}")));
-        }
-        out.push(v as usize);
+    if empty {
+        return Ok((Vec::new(), shape));
     }
+    // Unsigned arrays (numpy's choice for ints past 2^63) are read as they are, not wrapped.
+    let out = if kind == "u" {
+        let values: Vec<u64> = flat.call_method1("astype", ("uint64",))?.extract()?;
+        values
+            .into_iter()
+            .map(|v| usize::try_from(v).unwrap_or(usize::MAX))
+            .collect()
+    } else {
+        let values: Vec<i64> = flat.call_method1("astype", ("int64",))?.extract()?;
+        let mut out = Vec::with_capacity(values.len());
+        for (k, v) in values.into_iter().enumerate() {
+            if v < 0 {
+                return Err(input(format!("{name}[{k}]: index must be >= 0, got {v}")));
+            }
+            out.push(v as usize);
+        }
+        out
+    };
     Ok((out, shape))
 }
 
@@ -118,4 +127,39 @@ pub fn vectors_to_numpy<'py>(py: Python<'py>, v: &[Vec3]) -> PyResult<Bound<'py,
 /// A 3-vector as a new `(3,)` float64 array.
 pub fn vector_to_numpy<'py>(py: Python<'py>, v: &Vec3) -> Bound<'py, PyAny> {
     PyArray1::from_slice(py, v.as_slice()).into_any()
+}
+
+/// Which of `n` particles being added are pinned: booleans (one, or shape (n,)), or the
+/// integer indices of the pinned ones among them (as `Scene.pin` takes them).
+pub fn pins(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<bool>> {
+    let py = obj.py();
+    let numpy = py.import("numpy")?;
+    let array = numpy.call_method1("asarray", (obj,))?;
+    let kind: String = array.getattr("dtype")?.getattr("kind")?.extract()?;
+    let size: usize = array.getattr("size")?.extract()?;
+    match kind.as_str() {
+        "b" => numpy
+            .call_method1("broadcast_to", (array, (n,)))
+            .map_err(|_| input(format!("pinned: expected a bool or shape ({n},)")))?
+            .call_method0("tolist")?
+            .extract(),
+        "i" | "u" => {
+            let (list, _) = indices(obj, "pinned", None)?;
+            let mut mask = vec![false; n];
+            for (k, &i) in list.iter().enumerate() {
+                if i >= n {
+                    return Err(input(format!(
+                        "pinned[{k}]: particle {i} is not among the {n} added"
+                    )));
+                }
+                mask[i] = true;
+            }
+            Ok(mask)
+        }
+        _ if size == 0 => Ok(vec![false; n]),
+        _ => Err(input(format!(
+            "pinned: expected booleans or the integer indices of the pinned particles, got an array of dtype {}",
+            array.getattr("dtype")?.str()?
+        ))),
+    }
 }

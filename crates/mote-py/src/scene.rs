@@ -135,19 +135,7 @@ impl PyScene {
             None => None,
         };
         let pins: Vec<bool> = match pinned {
-            Some(p) => {
-                let numpy = py.import("numpy")?;
-                let array = numpy.call_method1("asarray", (p,))?;
-                let flat: Vec<bool> = numpy
-                    .call_method1("broadcast_to", (array, (n,)))
-                    .map_err(|_| {
-                        convert::input(format!("pinned: expected a bool or shape ({n},)"))
-                    })?
-                    .call_method1("astype", ("bool",))?
-                    .call_method0("tolist")?
-                    .extract()?;
-                flat
-            }
+            Some(p) => convert::pins(p, n)?,
             None => vec![false; n],
         };
         let particles = (0..n).map(|i| {

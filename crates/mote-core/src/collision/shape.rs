@@ -397,6 +397,8 @@ fn signed_volume(vertices: &[Vec3], triangles: &[[usize; 3]]) -> Real {
 fn parse_obj(text: &str) -> Result<(Vec<Vec3>, Vec<[usize; 3]>), String> {
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
+    // The file line of each triangle, to name it in an error.
+    let mut face_lines = Vec::new();
     // A UTF-8 byte-order mark would otherwise hide the first line's keyword.
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (number, line) in text.lines().enumerate() {
@@ -437,9 +439,19 @@ fn parse_obj(text: &str) -> Result<(Vec<Vec3>, Vec<[usize; 3]>), String> {
                 }
                 for k in 1..face.len() - 1 {
                     triangles.push([face[0], face[k], face[k + 1]]);
+                    face_lines.push(number + 1);
                 }
             }
             _ => {}
+        }
+    }
+    for (triangle, line) in triangles.iter().zip(&face_lines) {
+        if let Some(&index) = triangle.iter().find(|&&i| i >= vertices.len()) {
+            return Err(format!(
+                "line {line}: vertex reference {} beyond the {} vertices",
+                index + 1,
+                vertices.len()
+            ));
         }
     }
     Ok((vertices, triangles))
@@ -492,6 +504,9 @@ mod tests {
         let (v, _) = parse_obj("\u{feff}v 1 2 3\nv 0 0 0\n").unwrap();
         assert_eq!(v, [Vec3::new(1.0, 2.0, 3.0), Vec3::zeros()]);
         assert!(parse_obj("v 0 0 0\nf 1 2 0\n").is_err());
+        // A reference past the vertices is named by its line and its 1-based number.
+        let error = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\n\nf 1 2 4\n").unwrap_err();
+        assert_eq!(error, "line 5: vertex reference 4 beyond the 3 vertices");
     }
 
     #[test]
