@@ -80,3 +80,11 @@ def test_an_index_past_2_63_is_named_as_it_was_given():
     scene.add_particles(np.zeros((2, 3)))
     with pytest.raises(mote.SceneError, match=f"particle index {2**63} out of range"):
         scene.pin(2**63)
+
+
+def test_a_negative_spring_endpoint_is_named_by_row_and_column():
+    scene = mote.Scene()
+    scene.add_particles(np.zeros((3, 3)))
+    with pytest.raises(mote.InputError, match=r"pairs\[1\]\[1\]: index must be >= 0, got -1"):
+        scene.add_springs([[0, 1], [1, -1]], stiffness=1.0)
+    assert scene.spring_count == 0

@@ -107,7 +107,12 @@ pub fn indices(
         let mut out = Vec::with_capacity(values.len());
         for (k, v) in values.into_iter().enumerate() {
             if v < 0 {
-                return Err(input(format!("{name}[{k}]: index must be >= 0, got {v}")));
+                // Named by row and column for a table of indices (`pairs[3][1]`).
+                let at = match columns {
+                    Some(c) => format!("{name}[{}][{}]", k / c, k % c),
+                    None => format!("{name}[{k}]"),
+                };
+                return Err(input(format!("{at}: index must be >= 0, got {v}")));
             }
             out.push(v as usize);
         }
