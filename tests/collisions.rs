@@ -5,6 +5,8 @@
 #![cfg(feature = "collision")]
 
 #[cfg(feature = "implicit")]
+mod common;
+
 use mote::BackwardEuler;
 use mote::{Collider, Material, Shape};
 use mote::{Particle, Real, Scene, Simulation, Vec3, VelocityVerlet, problems};
@@ -96,29 +98,7 @@ fn particle_on_a_slope_slides_only_past_the_friction_angle() {
 
 /// Every kind of shape, with a point where a particle dropped from above lands.
 fn shapes() -> Vec<(&'static str, Collider, Vec3)> {
-    let cube: Vec<Vec3> = (0..8)
-        .map(|i| {
-            Vec3::new(
-                (i & 1) as Real - 0.5,
-                ((i >> 1) & 1) as Real - 0.5,
-                ((i >> 2) & 1) as Real - 0.5,
-            )
-        })
-        .collect();
-    let cube_faces: Vec<[usize; 3]> = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
+    let (cube, cube_faces) = common::unit_cube();
     let quad = [
         Vec3::new(-1.0, 0.0, -1.0),
         Vec3::new(1.0, 0.0, -1.0),

@@ -3,6 +3,8 @@
 
 #![cfg(all(feature = "collision", feature = "implicit"))]
 
+mod common;
+
 use mote::{
     BackwardEuler, Collider, Force, ForceError, Integrator, Particle, Real, Scene, Shape,
     Simulation, StepError, Vec3, VelocityVerlet,
@@ -122,29 +124,7 @@ fn a_force_failing_in_a_line_search_trial_is_reported() {
 /// a compound: such a part is refused when the compound is built, naming the part.
 #[test]
 fn a_compound_refuses_meshes_and_compounds_as_parts() {
-    let cube: Vec<Vec3> = (0..8)
-        .map(|i| {
-            Vec3::new(
-                (i & 1) as Real,
-                ((i >> 1) & 1) as Real,
-                ((i >> 2) & 1) as Real,
-            )
-        })
-        .collect();
-    let faces = [
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
+    let (cube, faces) = common::unit_cube();
     let mesh = Shape::trimesh(&cube, &faces).unwrap();
     assert!(mesh.has_interior());
     let ball = || (Vec3::zeros(), Vec3::zeros(), Shape::sphere(0.5).unwrap());

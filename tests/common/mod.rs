@@ -74,3 +74,32 @@ pub fn run(scene: Scene, name: &str, t_end: Real, steps: u64) -> Simulation {
     sim.advance(t_end / steps as Real, steps).unwrap();
     sim
 }
+
+/// A closed unit cube mesh centred at the origin, every face wound outward: its 8 vertices
+/// and 12 triangles.
+pub fn unit_cube() -> (Vec<Vec3>, Vec<[usize; 3]>) {
+    let vertices = (0..8)
+        .map(|i| {
+            Vec3::new(
+                (i & 1) as Real - 0.5,
+                ((i >> 1) & 1) as Real - 0.5,
+                ((i >> 2) & 1) as Real - 0.5,
+            )
+        })
+        .collect();
+    let faces = vec![
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    (vertices, faces)
+}
