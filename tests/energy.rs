@@ -36,6 +36,7 @@ fn forward_euler_grows_by_one_plus_w2_dt2_per_step() {
 fn backward_euler_strictly_decreases_the_energy() {
     let osc = Oscillator::UNIT;
     let options = NewtonOptions {
+        position_tolerance: 0.0,
         tolerance: 1e-12,
         ..Default::default()
     };

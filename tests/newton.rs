@@ -29,6 +29,7 @@ fn residual_after(iterations: usize) -> f64 {
     let scene = pendulum();
     let options = NewtonOptions {
         max_iterations: iterations,
+        position_tolerance: 0.0,
         tolerance: 0.0,
         accept_unconverged: true,
         ..Default::default()
@@ -270,4 +271,30 @@ fn a_stiff_structural_net_converges_in_every_step() {
     // pins can only hold the net back, and two corners cannot hold back half of it.
     let free_fall = 6.0 * 9.8 * dt * dt;
     assert!(drop > 0.5 * free_fall && drop < free_fall, "drop {drop:e}");
+}
+
+/// The accuracy bound of a default step: the position correction one more projected Newton
+/// iteration would make (`StepStats::error_estimate`) is at most 1e-6 of the smallest rest
+/// length, in every step of cloth-20 from soft to very stiff springs; the default stopping
+/// rule measures that bound before it stops, so no step may exceed it.
+#[test]
+fn every_default_step_meets_the_position_bound() {
+    let n = 20;
+    let smallest_rest_length = 1.0 / (n - 1) as f64;
+    let options = NewtonOptions {
+        estimate_error: true,
+        ..Default::default()
+    };
+    for k in [1e3, 1e7, 1e9] {
+        let scene = problems::cloth(n, k).unwrap();
+        let mut sim = Simulation::new(scene, BackwardEuler::new(options));
+        for step in 1..=30 {
+            let stats = sim.step(1.0 / 60.0).unwrap();
+            let error = stats.error_estimate.expect("asked for");
+            assert!(
+                stats.converged && error <= 1e-6 * smallest_rest_length,
+                "k = {k:e}, step {step}: error {error:e} m"
+            );
+        }
+    }
 }

@@ -113,6 +113,7 @@ fn two_bodies() -> Scene {
 #[test]
 fn user_forces_match_the_built_in_spring_under_backward_euler() {
     let options = NewtonOptions {
+        position_tolerance: 0.0,
         tolerance: 1e-12,
         ..Default::default()
     };

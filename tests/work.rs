@@ -66,7 +66,9 @@ fn implicit_step_without_springs_needs_no_factorisation() {
         let (stats, _) = first_two_steps(scene.clone(), name);
         // Gravity and drag are linear in w: one Newton iteration solves the step exactly.
         assert_eq!(stats.newton_iterations, 1, "{name}");
-        assert_eq!(stats.jacobian_assemblies, 1, "{name}");
+        // The stopping rule measures the error it leaves: one more (block-diagonal) assembly.
+        assert_eq!(stats.error_estimates, 1, "{name}");
+        assert_eq!(stats.jacobian_assemblies, 2, "{name}");
         assert_eq!(stats.factorizations, 0, "{name}");
         assert_eq!(stats.linear_iterations, 0, "{name}");
     }
@@ -86,11 +88,16 @@ fn implicit_step_with_springs_factorises_once_per_newton_iteration() {
     ] {
         assert!(stats.newton_iterations >= 1);
         // One successful factorisation per iteration; an indefinite exact matrix costs one
-        // more assembly (projected) in that iteration.
-        assert_eq!(stats.factorizations, stats.newton_iterations);
+        // more assembly (projected) in that iteration; each measurement of the error the
+        // stopping rule makes costs one more assembly and factorisation.
+        assert!(stats.error_estimates >= 1);
+        assert_eq!(
+            stats.factorizations,
+            stats.newton_iterations + stats.error_estimates
+        );
         assert_eq!(
             stats.jacobian_assemblies,
-            stats.newton_iterations + stats.projection_fallbacks
+            stats.newton_iterations + stats.projection_fallbacks + stats.error_estimates
         );
         // The cloth has dampers, so each iteration refines the factorised step by truncated
         // CG on the Newton operator, at most 10 inner iterations.
@@ -115,6 +122,7 @@ fn implicit_step_with_springs_factorises_once_per_newton_iteration() {
 fn conjugate_gradients_and_cholesky_give_the_same_step() {
     let scene = problems::cloth(8, 1e3).unwrap();
     let tight = NewtonOptions {
+        position_tolerance: 0.0,
         tolerance: 1e-12,
         ..Default::default()
     };

@@ -177,7 +177,7 @@ def test_a_python_force_with_and_without_jacobian_matches_the_builtin_drag():
     c = 0.7
     ref_scene = oscillator()
     ref_scene.set_drag(c)
-    ref = mote.Simulation(ref_scene, mote.BackwardEuler(mote.NewtonOptions(tolerance=1e-12)))
+    ref = mote.Simulation(ref_scene, mote.BackwardEuler(mote.NewtonOptions(position_tolerance=0.0, tolerance=1e-12)))
     ref.advance(0.05, 40)
 
     def drag(x, v, t):
@@ -190,7 +190,7 @@ def test_a_python_force_with_and_without_jacobian_matches_the_builtin_drag():
     for jac in [None, jacobian]:
         scene = oscillator()
         scene.add_force(drag, jacobian=jac)
-        sim = mote.Simulation(scene, mote.BackwardEuler(mote.NewtonOptions(tolerance=1e-12)))
+        sim = mote.Simulation(scene, mote.BackwardEuler(mote.NewtonOptions(position_tolerance=0.0, tolerance=1e-12)))
         sim.advance(0.05, 40)
         # Finite differences: sqrt(eps) relative error in the Jacobian, which only changes how
         # fast Newton converges, not where: the step is solved to 1e-12.

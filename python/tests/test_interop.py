@@ -73,7 +73,7 @@ def gravity_wind(x, v, t):
     return np.tile([0.1, 0.0, 0.0], (len(x), 1))
 
 
-@pytest.mark.parametrize("integrator, dt", [("velocity_verlet", 1e-3), (mote.BackwardEuler(mote.NewtonOptions(tolerance=1e-12)), 1 / 60)])
+@pytest.mark.parametrize("integrator, dt", [("velocity_verlet", 1e-3), (mote.BackwardEuler(mote.NewtonOptions(position_tolerance=0.0, tolerance=1e-12)), 1 / 60)])
 def test_pickle_and_copy_resume_bit_for_bit(integrator, dt):
     scene = problems.cloth(6, 1e3)
     scene.add_collider(mote.Sphere(0.2), position=(0.5, 0.6, 0.5), material=mote.Material.inelastic().with_friction(0.3))
@@ -120,7 +120,7 @@ def test_reprs_say_what_is_inside():
     assert d["steps"] == 3 and d["newton_iterations"] == stats.newton_iterations
     assert set(d) >= {"force_evaluations", "jacobian_assemblies", "factorizations", "time_of_impact_queries"}
     assert repr(mote.BackwardEuler(mote.NewtonOptions(max_iterations=5))).startswith(
-        "mote.BackwardEuler(mote.NewtonOptions(tolerance=1e-8"
+        "mote.BackwardEuler(mote.NewtonOptions(position_tolerance=1e-6, tolerance=0e0"
     )
 
 
@@ -140,7 +140,9 @@ def test_integrator_names_and_options():
     for name in names:
         assert mote.Simulation(oscillator(), name).step(0.01).steps == 1
     options = mote.NewtonOptions(
+        position_tolerance=1e-7,
         tolerance=1e-10,
+        estimate_error=True,
         hessian=mote.Hessian.Projected,
         linear_solver=mote.LinearSolver.conjugate_gradient(tolerance=1e-10, max_iterations=50),
     )

@@ -24,7 +24,7 @@ ORDERS = {
 def tight(name):
     """The integrator `name`, with Newton solved far below the error being measured."""
     implicit = {"backward_euler": mote.BackwardEuler, "implicit_midpoint": mote.ImplicitMidpoint}
-    return implicit[name](mote.NewtonOptions(tolerance=1e-13)) if name in implicit else name
+    return implicit[name](mote.NewtonOptions(position_tolerance=0.0, tolerance=1e-13)) if name in implicit else name
 
 
 def error_at(integrator, dt, t_end=1.0):
@@ -91,7 +91,7 @@ def test_projectile_under_velocity_verlet_is_exact():
 def test_backward_euler_energy_decreases_and_midpoint_conserves_it():
     for integrator, check in [
         (mote.BackwardEuler(), lambda e0, e1: e1 < e0),
-        (mote.ImplicitMidpoint(mote.NewtonOptions(tolerance=1e-13)), lambda e0, e1: abs(e1 - e0) < 1e-10 * e0),
+        (mote.ImplicitMidpoint(mote.NewtonOptions(position_tolerance=0.0, tolerance=1e-13)), lambda e0, e1: abs(e1 - e0) < 1e-10 * e0),
     ]:
         sim = mote.Simulation(oscillator(), integrator)
         e0 = sim.energy().total()

@@ -29,11 +29,25 @@ pub struct StepStats {
     pub newton_iterations: u64,
     /// Step-length halvings of the line search.
     pub line_search_backtracks: u64,
+    /// Measurements of the position error a Newton iterate leaves (each one assembly,
+    /// factorisation and solve of the projected matrix, counted in those too): the stopping
+    /// rule checks its bound this way, and [`crate::NewtonOptions::estimate_error`] asks for
+    /// one after the step.
+    pub error_estimates: u64,
     /// Final Newton residual of the last step: the largest velocity error [m/s] (0 for
     /// explicit methods).
     pub residual: Real,
     /// Whether every Newton solve reached its tolerance (true for explicit methods).
     pub converged: bool,
+    /// The position error an implicit step left \[m\], measured on request
+    /// ([`crate::NewtonOptions::estimate_error`]); the largest over the steps added up.
+    ///
+    /// It is `dt |dw|_inf` for one Newton correction `dw` of the projected (positive
+    /// definite) system at the returned velocities, `A dw = -r` with
+    /// `A = M - h df/dv - h^2 K` (each spring block projected to positive semidefinite):
+    /// the distance the solve's answer still is from the step's solution, to first order.
+    /// `None` for explicit methods and when not asked for.
+    pub error_estimate: Option<Real>,
     /// Time-of-impact queries of the collision pass: one per particle, collider and cast
     /// (0 in a scene without colliders).
     pub time_of_impact_queries: u64,
@@ -82,11 +96,16 @@ impl AddAssign for StepStats {
         self.linear_iterations += o.linear_iterations;
         self.newton_iterations += o.newton_iterations;
         self.line_search_backtracks += o.line_search_backtracks;
+        self.error_estimates += o.error_estimates;
         self.time_of_impact_queries += o.time_of_impact_queries;
         self.contacts += o.contacts;
         self.collision_substeps += o.collision_substeps;
         self.push_outs += o.push_outs;
         self.residual = o.residual;
+        self.error_estimate = match (self.error_estimate, o.error_estimate) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        };
         self.converged = converged;
         self.assembly_time += o.assembly_time;
         self.factorization_time += o.factorization_time;

@@ -262,11 +262,14 @@ impl PyLinearSolver {
     }
 }
 
-/// Options of the Newton iteration in an implicit step (Rust's `NewtonOptions`): relative
-/// `tolerance` on the residual, `absolute_tolerance` [m/s], `max_iterations` per step, the
-/// backtracking `line_search`, the `hessian` and `linear_solver` choices, and whether to
+/// Options of the Newton iteration in an implicit step (Rust's `NewtonOptions`): the
+/// `position_tolerance` a step may leave, relative to the smallest rest length (the default
+/// stopping rule, 1e-6; 0 stops on the residual alone), the relative `tolerance` on the
+/// residual (default 0: its round-off floor), `absolute_tolerance` [m/s], `max_iterations` per
+/// step, the backtracking `line_search`, the `hessian` and `linear_solver` choices, whether to
 /// `accept_unconverged` steps (then `StepStats.converged` is False) instead of raising
-/// `ConvergenceError`.
+/// `ConvergenceError`, and whether to `estimate_error` after each step (into
+/// `StepStats.error_estimate` [m]).
 #[pyclass(name = "NewtonOptions", module = "mote", frozen, eq, from_py_object)]
 #[derive(Clone, Copy, PartialEq)]
 pub struct PyNewtonOptions(pub NewtonOptions);
@@ -274,10 +277,11 @@ pub struct PyNewtonOptions(pub NewtonOptions);
 #[pymethods]
 impl PyNewtonOptions {
     #[new]
-    #[pyo3(signature = (*, tolerance = 1e-8, absolute_tolerance = 0.0, max_iterations = 2000, line_search = true, hessian = PyHessian::ExactWithFallback, linear_solver = PyLinearSolver(LinearSolver::Cholesky), accept_unconverged = false))]
+    #[pyo3(signature = (*, position_tolerance = 1e-6, tolerance = 0.0, absolute_tolerance = 0.0, max_iterations = 2000, line_search = true, hessian = PyHessian::ExactWithFallback, linear_solver = PyLinearSolver(LinearSolver::Cholesky), accept_unconverged = false, estimate_error = false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
+        position_tolerance: Real,
         tolerance: Real,
         absolute_tolerance: Real,
         max_iterations: usize,
@@ -285,8 +289,15 @@ impl PyNewtonOptions {
         hessian: PyHessian,
         linear_solver: PyLinearSolver,
         accept_unconverged: bool,
+        estimate_error: bool,
     ) -> PyResult<Self> {
         let bad = |name: &str, value: String| errors::input(py, format!("{name}: {value}"));
+        if !(position_tolerance.is_finite() && position_tolerance >= 0.0) {
+            return Err(bad(
+                "position_tolerance",
+                format!("must be finite and >= 0, got {position_tolerance}"),
+            ));
+        }
         if !(tolerance.is_finite() && tolerance >= 0.0) {
             return Err(bad(
                 "tolerance",
@@ -303,6 +314,7 @@ impl PyNewtonOptions {
             return Err(bad("max_iterations", "must be >= 1, got 0".into()));
         }
         Ok(PyNewtonOptions(NewtonOptions {
+            position_tolerance,
             tolerance,
             absolute_tolerance,
             max_iterations,
@@ -310,6 +322,7 @@ impl PyNewtonOptions {
             hessian: hessian.into(),
             linear_solver: linear_solver.0,
             accept_unconverged,
+            estimate_error,
         }))
     }
 
@@ -320,6 +333,10 @@ impl PyNewtonOptions {
         PyNewtonOptions(NewtonOptions::linearized())
     }
 
+    #[getter]
+    fn position_tolerance(&self) -> Real {
+        self.0.position_tolerance
+    }
     #[getter]
     fn tolerance(&self) -> Real {
         self.0.tolerance
@@ -348,11 +365,16 @@ impl PyNewtonOptions {
     fn accept_unconverged(&self) -> bool {
         self.0.accept_unconverged
     }
+    #[getter]
+    fn estimate_error(&self) -> bool {
+        self.0.estimate_error
+    }
 
     fn __repr__(&self) -> String {
         let o = &self.0;
         format!(
-            "mote.NewtonOptions(tolerance={:e}, absolute_tolerance={:e}, max_iterations={}, line_search={}, hessian=mote.Hessian.{}, linear_solver={}, accept_unconverged={})",
+            "mote.NewtonOptions(position_tolerance={:e}, tolerance={:e}, absolute_tolerance={:e}, max_iterations={}, line_search={}, hessian=mote.Hessian.{}, linear_solver={}, accept_unconverged={}, estimate_error={})",
+            o.position_tolerance,
             o.tolerance,
             o.absolute_tolerance,
             o.max_iterations,
@@ -367,12 +389,14 @@ impl PyNewtonOptions {
             } else {
                 "False"
             },
+            if o.estimate_error { "True" } else { "False" },
         )
     }
 
     fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let o = &self.0;
         let d = PyDict::new(py);
+        d.set_item("position_tolerance", o.position_tolerance)?;
         d.set_item("tolerance", o.tolerance)?;
         d.set_item("absolute_tolerance", o.absolute_tolerance)?;
         d.set_item("max_iterations", o.max_iterations)?;
@@ -380,6 +404,7 @@ impl PyNewtonOptions {
         d.set_item("hessian", PyHessian::from(o.hessian))?;
         d.set_item("linear_solver", PyLinearSolver(o.linear_solver))?;
         d.set_item("accept_unconverged", o.accept_unconverged)?;
+        d.set_item("estimate_error", o.estimate_error)?;
         (PyTuple::empty(py), d).into_pyobject(py)
     }
 }

@@ -35,6 +35,15 @@ macro_rules! counters {
                 self.inner.residual
             }
 
+            /// The position error an implicit step left [m], where it was measured (the
+            /// stopping rule measures it; `NewtonOptions(estimate_error=True)` asks for it
+            /// after every step), else None: one projected Newton correction at the
+            /// returned velocities, times dt.
+            #[getter]
+            fn error_estimate(&self) -> Option<Real> {
+                self.inner.error_estimate
+            }
+
             /// Whether every Newton solve reached its tolerance.
             #[getter]
             fn converged(&self) -> bool {
@@ -71,6 +80,7 @@ macro_rules! counters {
                 $( d.set_item(stringify!($name), self.inner.$name)?; )*
                 d.set_item("residual", self.inner.residual)?;
                 d.set_item("converged", self.inner.converged)?;
+                d.set_item("error_estimate", self.inner.error_estimate)?;
                 d.set_item("assembly_time", self.assembly_time())?;
                 d.set_item("factorization_time", self.factorization_time())?;
                 d.set_item("solve_time", self.solve_time())?;
@@ -105,6 +115,7 @@ counters!(
     linear_iterations: "Conjugate-gradient iterations (of the CG solver, or of the truncated CG on an indefinite matrix).",
     newton_iterations: "Newton iterations.",
     line_search_backtracks: "Line-search step halvings.",
+    error_estimates: "Measurements of the position error a Newton iterate leaves (each one assembly, factorisation and solve).",
     time_of_impact_queries: "Time-of-impact queries of the collision pass.",
     contacts: "Impacts a collider responded to.",
     collision_substeps: "Pieces of motion after a hit.",

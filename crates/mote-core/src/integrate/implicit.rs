@@ -57,6 +57,7 @@ impl Driver {
             v,
             h,
             t: state.time() + h,
+            dt,
             step: state.step() + 1,
         };
         let mut stats = newton.solve(&problem)?;

@@ -26,10 +26,7 @@ impl NewtonSolver {
         if scene.force_count() > 0 {
             self.user_jacobian(p)?;
         }
-        for (k, &i) in self.blocks.free_particles.iter().enumerate() {
-            let r = self.residual(p, i);
-            self.gradient[3 * k..3 * k + 3].copy_from_slice(&[-r.x, -r.y, -r.z]);
-        }
+        self.set_gradient(p);
         self.assemble(scene, h, false, stats);
         self.projected = false;
         if self.options.hessian != Hessian::Projected {
@@ -53,6 +50,45 @@ impl NewtonSolver {
             iterations: stats.newton_iterations as usize,
             residual: self.residual_norm(p),
         })
+    }
+
+    /// The position error the current iterate leaves \[m\]: `dt |dw|_inf` for the correction
+    /// `dw` of the projected system at the tensions the lengths give (see
+    /// [`StepStats::error_estimate`]); infinite if that matrix is not positive definite (only
+    /// an indefinite user-force Jacobian makes it so).
+    pub(super) fn error_estimate(
+        &mut self,
+        p: &StepProblem<'_>,
+        stats: &mut StepStats,
+    ) -> Result<Real, StepError> {
+        stats.error_estimates += 1;
+        if p.scene.force_count() > 0 {
+            self.user_jacobian(p)?;
+        }
+        self.set_gradient(p);
+        // The tensions the lengths give, in `predicted` (the next iteration predicts anew):
+        // the iteration's own tensions stay as they are if it goes on.
+        for (t, link) in self.predicted.iter_mut().zip(p.scene.links()) {
+            *t = spring::tension(link, (self.y[link.a] - self.y[link.b]).norm());
+        }
+        let started = Instant::now();
+        let (y, exact, jacobian) = (&self.y, &self.predicted, &self.jacobian);
+        assemble(&mut self.blocks, p.scene, y, exact, jacobian, p.h, true);
+        stats.jacobian_assemblies += 1;
+        stats.assembly_time += started.elapsed();
+        self.rhs.copy_from_slice(&self.gradient);
+        if !self.solve_linear(true, stats) {
+            return Ok(Real::INFINITY);
+        }
+        Ok(p.dt * self.correction_norm())
+    }
+
+    /// `gradient = -r` at the current iterate.
+    fn set_gradient(&mut self, p: &StepProblem<'_>) {
+        for (k, &i) in self.blocks.free_particles.iter().enumerate() {
+            let r = self.residual(p, i);
+            self.gradient[3 * k..3 * k + 3].copy_from_slice(&[-r.x, -r.y, -r.z]);
+        }
     }
 
     /// The user forces' Jacobian blocks at the current iterate, analytic where a force has

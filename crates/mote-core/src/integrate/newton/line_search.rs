@@ -99,6 +99,7 @@ mod tests {
             v: &v,
             h: 0.1,
             t: 0.0,
+            dt: 0.1,
             step: 1,
         };
         let mut solver = NewtonSolver::new(&scene, NewtonOptions::default());

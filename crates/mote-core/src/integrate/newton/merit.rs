@@ -70,6 +70,7 @@ impl NewtonSolver {
             h,
             t,
             step,
+            ..
         } = *p;
         if !lagged {
             self.w_trial.copy_from_slice(&self.w);

@@ -52,6 +52,8 @@ use crate::math::{Real, Vec3};
 use crate::scene::{Layout, Scene};
 use crate::stats::StepStats;
 
+use stopping::{Contraction, length_scale};
+
 /// One implicit step's nonlinear problem: find `w` with `M (w - v) = h f(x + h w, w)` at time
 /// `t`, in step number `step` (which names the step in errors).
 #[derive(Debug, Clone, Copy)]
@@ -65,6 +67,8 @@ pub(crate) struct StepProblem<'a> {
     pub h: Real,
     /// The time the forces are evaluated at \[s\].
     pub t: Real,
+    /// The step the positions move by: `x' = x + dt w` \[s\].
+    pub dt: Real,
     pub step: u64,
 }
 
@@ -107,6 +111,9 @@ pub(crate) struct NewtonSolver {
     // User-force Jacobians.
     jacobian: Vec<JacobianBlock>,
     differences: Differences,
+    /// The scene's smallest rest length (1 m without springs): the length scale of the
+    /// stopping rule \[m\].
+    length_scale: Real,
 }
 
 impl NewtonSolver {
@@ -172,6 +179,7 @@ impl NewtonSolver {
             predicted: vec![0.0; scene.spring_count()],
             jacobian: Vec::new(),
             differences: Differences::new(if users { n } else { 0 }),
+            length_scale: length_scale(scene),
         }
     }
 
@@ -209,6 +217,7 @@ impl NewtonSolver {
         self.start_tensions(p.scene);
         let r0 = self.residual_norm(p);
         let threshold = opts.tolerance * r0 + opts.absolute_tolerance;
+        let mut contraction = Contraction::new(opts.position_tolerance * self.length_scale);
         // At least one iteration unless the residual is zero: the round-off floor is a
         // conservative bound, and on cloth-100 at k = 1e9 it exceeds the residual of gravity
         // itself (5.7 against 0.16 m/s), where stopping at once leaves the cloth in the air.
@@ -222,10 +231,25 @@ impl NewtonSolver {
             let stalled = self.stalled(alpha);
             self.accept_trial();
             self.move_tensions(alpha);
-            converged = self.converged(p, threshold) || stalled;
+            let correction = alpha * p.dt * self.correction_norm();
+            // The contraction rule needs to see every correction.
+            let contracted = contraction.converged(correction, alpha == 1.0);
+            converged = stalled;
+            if !stalled && (contracted || self.converged(p, threshold)) {
+                converged = opts.position_tolerance == 0.0 || {
+                    // The bound is predicted met (or the residual is at round-off, whose
+                    // floor is conservative): measure it.
+                    let error = self.error_estimate(p, &mut stats)?;
+                    stats.error_estimate = Some(error);
+                    error <= contraction.bound()
+                };
+            }
         }
         stats.residual = self.residual_norm(p);
         stats.converged = converged;
+        if opts.estimate_error && !(converged && stats.error_estimate.is_some()) {
+            stats.error_estimate = Some(self.error_estimate(p, &mut stats)?);
+        }
         if !converged && !opts.accept_unconverged {
             return Err(StepError::NewtonDidNotConverge {
                 step: p.step,

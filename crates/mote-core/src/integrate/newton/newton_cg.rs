@@ -233,6 +233,7 @@ mod tests {
             v: &v,
             h,
             t: 0.0,
+            dt: h,
             step: 1,
         };
         let free = solver.blocks.free_particles.clone();

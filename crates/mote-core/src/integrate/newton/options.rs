@@ -37,9 +37,19 @@ pub enum LinearSolver {
 
 /// Options of the Newton iteration in an implicit step.
 ///
-/// **Stopping rule.** The residual is measured per free particle in velocity units,
-/// `|r_i| / m_i` [m/s] (the correction Newton still has to make), and the iteration stops when
-/// for every free particle
+/// **Stopping rule.** The step's accuracy is a position error against a length scale: the
+/// iteration stops when the position correction it still has to make is estimated to be at
+/// most `position_tolerance` times the smallest rest length of the scene's springs (1 m in a
+/// scene without springs). After a full Newton correction `dx_k = dt |dw_k|_inf` whose
+/// contraction against the last one is `rho = dx_k / dx_{k-1} < 1`, the remaining error is
+/// about `rho/(1 - rho) dx_k` (the rule of CVODE and diffsol); a damped correction (the line
+/// search shortened it) says nothing about the rate and does not stop the iteration. The
+/// default, 1e-6 of the smallest rest length, is the accuracy bound of
+/// [`crate::StepStats::error_estimate`], which measures it after the step on request
+/// ([`NewtonOptions::estimate_error`]).
+///
+/// It also stops on the residual, measured per free particle in velocity units, `|r_i| / m_i`
+/// [m/s], when for every free particle
 ///
 /// `|r_i|/m_i <= tolerance * R0 + absolute_tolerance + 64 eps s_i/m_i`,
 ///
@@ -48,19 +58,27 @@ pub enum LinearSolver {
 /// `k/l (|d| + l + |y_a| + |y_b|)` with `y = x + h w` the positions whose rounding enters the
 /// strain, and damper terms): the last term is the round-off level of `r_i`, below which no
 /// iteration can go (a stiff chain hanging at rest starts there), and 64 allows a few ulps of
-/// error in each of its terms. It also stops when the correction is at round-off relative to
-/// `w`. It takes at least one iteration unless the residual is zero: the floor is a
-/// conservative bound, which on cloth-100 at k = 1e9 exceeds the residual of gravity itself.
+/// error in each of its terms. Both residual tolerances are 0 by default, which leaves the
+/// round-off floor. It also stops when the correction is at round-off relative to `w`. It
+/// takes at least one iteration unless the residual is zero: the floor is a conservative
+/// bound, which on cloth-100 at k = 1e9 exceeds the residual of gravity itself.
+///
+/// To solve to a residual instead, set `position_tolerance` to 0 and `tolerance` to the
+/// ratio wanted:
 ///
 /// ```
 /// use mote_core::{BackwardEuler, NewtonOptions};
-/// let exact = BackwardEuler::new(NewtonOptions { tolerance: 1e-10, ..Default::default() });
+/// let tight = NewtonOptions { position_tolerance: 0.0, tolerance: 1e-10, ..Default::default() };
+/// let exact = BackwardEuler::new(tight);
 /// let baraff_witkin = BackwardEuler::new(NewtonOptions::linearized());
 /// # let _ = (exact, baraff_witkin);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonOptions {
-    /// Relative tolerance on the residual (default 1e-8).
+    /// The position error a step may keep, relative to the smallest rest length (default
+    /// 1e-6; 0 stops on the residual alone).
+    pub position_tolerance: Real,
+    /// Relative tolerance on the residual (default 0: the round-off floor).
     pub tolerance: Real,
     /// Absolute tolerance on the residual [m/s] (default 0).
     pub absolute_tolerance: Real,
@@ -78,18 +96,24 @@ pub struct NewtonOptions {
     /// [`crate::StepStats::converged`] is false) instead of failing with
     /// [`crate::StepError::NewtonDidNotConverge`].
     pub accept_unconverged: bool,
+    /// Measure each step's remaining position error into
+    /// [`crate::StepStats::error_estimate`] (default off: it costs one more assembly,
+    /// factorisation and solve per step).
+    pub estimate_error: bool,
 }
 
 impl Default for NewtonOptions {
     fn default() -> Self {
         NewtonOptions {
-            tolerance: 1e-8,
+            position_tolerance: 1e-6,
+            tolerance: 0.0,
             absolute_tolerance: 0.0,
             max_iterations: 2000,
             line_search: true,
             hessian: Hessian::ExactWithFallback,
             linear_solver: LinearSolver::Cholesky,
             accept_unconverged: false,
+            estimate_error: false,
         }
     }
 }
