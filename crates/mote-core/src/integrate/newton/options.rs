@@ -120,10 +120,11 @@ impl Default for NewtonOptions {
 
 impl NewtonOptions {
     /// One Newton iteration per step, full step, always accepted: the linearised backward
-    /// Euler of Baraff and Witkin (1998).
+    /// Euler of Baraff and Witkin (1998). It does not measure its error (no position rule).
     pub fn linearized() -> Self {
         NewtonOptions {
             max_iterations: 1,
+            position_tolerance: 0.0,
             line_search: false,
             accept_unconverged: true,
             ..Default::default()

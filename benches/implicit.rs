@@ -1,0 +1,112 @@
+//! Implicit steps at scale (issue 12): backward Euler on cloth-N (`shared/scenes/cloth.md`)
+//! at dt = 1/60 s, for each N, k and Newton variant one run of `MOTE_BENCH_STEPS` steps (30)
+//! from rest, printed as a Markdown table: the median and mean wall time per step, and per
+//! step the Newton iterations, factorisations (each also one solve), CG iterations (each one
+//! more solve with the factor), the worst position error the steps left relative to the
+//! smallest rest length (`StepStats::error_estimate`), and how many steps converged.
+//!
+//! `MOTE_BENCH_N` (default `32,100`), `MOTE_BENCH_K` (default `1e3,1e5,1e7,1e9`) and
+//! `MOTE_BENCH_VARIANTS` (default `default,residual,linearized`) choose the cells. The
+//! variants:
+//! - `default`: `NewtonOptions::default()`, the position rule (1e-6 of the smallest rest
+//!   length, measured before the step stops);
+//! - `residual`: the stopping rule before issue 12, a relative residual of 1e-8 with no
+//!   position rule (its error is measured after each step: one more assembly, factorisation
+//!   and solve, inside the time);
+//! - `linearized`: one iteration (Baraff–Witkin), error measured after the step.
+//!
+//! Criterion is not used here: a step takes from milliseconds to many seconds, and the
+//! counters matter as much as the time.
+
+use std::time::Instant;
+
+use mote::{BackwardEuler, Integrator, NewtonOptions, problems};
+
+const DT: f64 = 1.0 / 60.0;
+
+fn list<T: std::str::FromStr>(name: &str, default: &str) -> Vec<T> {
+    std::env::var(name)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse()
+                .unwrap_or_else(|_| panic!("{name}: cannot read {s:?}"))
+        })
+        .collect()
+}
+
+fn variant(name: &str) -> NewtonOptions {
+    let measured = NewtonOptions {
+        accept_unconverged: true,
+        estimate_error: true,
+        ..Default::default()
+    };
+    match name {
+        "default" => measured,
+        "residual" => NewtonOptions {
+            position_tolerance: 0.0,
+            tolerance: 1e-8,
+            ..measured
+        },
+        "linearized" => NewtonOptions {
+            estimate_error: true,
+            ..NewtonOptions::linearized()
+        },
+        other => panic!("MOTE_BENCH_VARIANTS: unknown variant {other:?}"),
+    }
+}
+
+fn main() {
+    let sizes: Vec<usize> = list("MOTE_BENCH_N", "32,100");
+    let stiffnesses: Vec<f64> = list("MOTE_BENCH_K", "1e3,1e5,1e7,1e9");
+    let variants: Vec<String> = list("MOTE_BENCH_VARIANTS", "default,residual,linearized");
+    let steps: usize = list("MOTE_BENCH_STEPS", "30")[0];
+    println!(
+        "| N | k [N] | variant | ms/step median | ms/step mean | Newton its/step | factorisations/step | CG its/step | worst error / l_min | converged |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for &n in &sizes {
+        let smallest_rest_length = 1.0 / (n - 1) as f64;
+        for &k in &stiffnesses {
+            let scene = problems::cloth(n, k).expect("a valid cloth");
+            for name in &variants {
+                let mut method = BackwardEuler::new(variant(name));
+                method.prepare(&scene);
+                let (mut state, mut next) = (scene.initial_state(), scene.initial_state());
+                let mut times = Vec::with_capacity(steps);
+                let mut total = mote::StepStats::default();
+                let mut converged = 0;
+                let mut failed = None;
+                for step in 1..=steps {
+                    let started = Instant::now();
+                    match method.step(&scene, &state, &mut next, DT) {
+                        Ok(stats) => {
+                            times.push(started.elapsed().as_secs_f64() * 1e3);
+                            converged += usize::from(stats.converged);
+                            total += stats;
+                            std::mem::swap(&mut state, &mut next);
+                        }
+                        Err(e) => {
+                            failed = Some(format!("step {step}: {e}"));
+                            break;
+                        }
+                    }
+                }
+                let taken = times.len().max(1) as f64;
+                let mean = times.iter().sum::<f64>() / taken;
+                times.sort_by(f64::total_cmp);
+                let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+                let per = |c: u64| c as f64 / taken;
+                let worst = total.error_estimate.unwrap_or(f64::NAN) / smallest_rest_length;
+                println!(
+                    "| {n} | {k:.0e} | {name} | {median:.1} | {mean:.1} | {:.2} | {:.2} | {:.1} | {worst:.1e} | {converged} of {steps}{} |",
+                    per(total.newton_iterations),
+                    per(total.factorizations),
+                    per(total.linear_iterations),
+                    failed.map(|f| format!(" ({f})")).unwrap_or_default(),
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,129 @@
+//! No allocation per step: after the first steps have sized every buffer, a step of each
+//! integrator on a scene that uses every part of it (springs with dampers, pinned particles,
+//! Newton with its fallbacks, Newton–CG, the error measurement, colliders) allocates nothing.
+//! A counting global allocator counts the allocations of the test's own thread.
+
+#![cfg(all(feature = "implicit", feature = "collision"))]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use mote::{
+    BackwardEuler, ForwardEuler, ImplicitMidpoint, Integrator, LinearSolver, NewtonOptions, Rk4,
+    State, StepStats, SymplecticEuler, VelocityVerlet, problems,
+};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+/// Allocations in steps 11 to 30 of `method` on cloth-on-sphere (12 x 12, k = 1e3: it
+/// drapes over the sphere, so Newton falls back to the projected matrix and backtracks, and
+/// the collision pass finds contacts), after ten steps that size every buffer.
+/// Steps before counting, and steps counted.
+const WARM_UP: usize = 10;
+const COUNTED: usize = 20;
+
+/// Returns the allocations and the work of those steps.
+fn allocations_per_step(mut method: Box<dyn Integrator>, dt: f64) -> (u64, StepStats) {
+    let scene = problems::cloth_on_sphere(12, 1e3).unwrap();
+    let (mut state, mut next): (State, State) = (scene.initial_state(), scene.initial_state());
+    let mut step = |method: &mut Box<dyn Integrator>| {
+        let stats = method.step(&scene, &state, &mut next, dt).unwrap();
+        std::mem::swap(&mut state, &mut next);
+        stats
+    };
+    for _ in 0..WARM_UP {
+        step(&mut method);
+    }
+    let before = allocations();
+    let mut total = StepStats::default();
+    for _ in 0..COUNTED {
+        total += step(&mut method);
+    }
+    (allocations() - before, total)
+}
+
+/// The counter counts: a vector of one element is one allocation.
+#[test]
+fn the_counter_counts() {
+    let before = allocations();
+    let v = std::hint::black_box(vec![1.0f64]);
+    assert_eq!(allocations() - before, 1);
+    drop(v);
+}
+
+#[test]
+fn no_step_allocates() {
+    let cg = LinearSolver::ConjugateGradient {
+        tolerance: 1e-8,
+        max_iterations: 500,
+    };
+    let measured = NewtonOptions {
+        estimate_error: true,
+        ..Default::default()
+    };
+    let implicit: [(&str, Box<dyn Integrator>); 5] = [
+        ("backward Euler", Box::new(BackwardEuler::default())),
+        (
+            "backward Euler, error measured",
+            Box::new(BackwardEuler::new(measured)),
+        ),
+        (
+            "backward Euler, CG",
+            Box::new(BackwardEuler::new(NewtonOptions {
+                linear_solver: cg,
+                ..Default::default()
+            })),
+        ),
+        (
+            "linearised backward Euler",
+            Box::new(BackwardEuler::new(NewtonOptions::linearized())),
+        ),
+        ("implicit midpoint", Box::new(ImplicitMidpoint::default())),
+    ];
+    let mut work = StepStats::default();
+    for (name, method) in implicit {
+        let (count, stats) = allocations_per_step(method, 1.0 / 60.0);
+        assert_eq!(count, 0, "{name}");
+        work += stats;
+    }
+    // The steps went through every path: fallbacks, backtracks, CG, the error measurement,
+    // contacts.
+    assert!(work.projection_fallbacks > 0 && work.line_search_backtracks > 0);
+    assert!(work.linear_iterations > 0 && work.error_estimates > 0 && work.contacts > 0);
+    let explicit: [(&str, Box<dyn Integrator>); 4] = [
+        ("forward Euler", Box::new(ForwardEuler::new())),
+        ("symplectic Euler", Box::new(SymplecticEuler::new())),
+        ("velocity Verlet", Box::new(VelocityVerlet::new())),
+        ("RK4", Box::new(Rk4::new())),
+    ];
+    for (name, method) in explicit {
+        let (count, stats) = allocations_per_step(method, 1e-4);
+        assert_eq!(count, 0, "{name}");
+        assert_eq!(stats.factorizations, 0, "{name}");
+    }
+}
