@@ -298,3 +298,28 @@ fn every_default_step_meets_the_position_bound() {
         }
     }
 }
+
+/// Cells of the stability report where backward Euler's Newton gave up in its first step
+/// (2000 iterations): a flat stiff cloth at a long step, which must fall half a metre while
+/// its springs barely stretch. They converge since the tensions are taken from the lengths
+/// after a line search that cut the step below a tenth (see `integrate/newton/tensions.rs`).
+#[test]
+fn a_stiff_cloth_at_a_long_step_converges() {
+    for (k, dt) in [(1e8, 1.0), (1e10, 0.1)] {
+        let scene = problems::cloth(8, k).unwrap();
+        let mut sim = Simulation::new(scene, BackwardEuler::default());
+        let stats = sim
+            .step(dt)
+            .unwrap_or_else(|e| panic!("k = {k:e}, dt = {dt}: {e}"));
+        assert!(stats.converged);
+        // It fell, by less than free fall: backward Euler from rest moves a free particle by
+        // g dt^2, and the springs hanging from the pins only hold the cloth up.
+        let positions = sim.state().positions();
+        let drop = positions.iter().map(|p| 1.0 - p.y).sum::<f64>() / positions.len() as f64;
+        let free_fall = 9.8 * dt * dt;
+        assert!(
+            drop > 0.1 * free_fall.min(1.0) && drop < free_fall,
+            "k = {k:e}, dt = {dt}: mean drop {drop} m"
+        );
+    }
+}

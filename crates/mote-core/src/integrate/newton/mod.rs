@@ -230,7 +230,7 @@ impl NewtonSolver {
             let alpha = self.line_search(p, &mut merit, &mut stats)?;
             let stalled = self.stalled(alpha);
             self.accept_trial();
-            self.move_tensions(alpha);
+            self.move_tensions(p.scene, alpha);
             let correction = alpha * p.dt * self.correction_norm();
             // The contraction rule needs to see every correction.
             let contracted = contraction.converged(correction, alpha == 1.0);

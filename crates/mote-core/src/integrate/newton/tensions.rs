@@ -16,6 +16,17 @@ use crate::scene::Scene;
 
 use super::NewtonSolver;
 
+/// The step fraction below which the line search says the predicted tensions misjudged the
+/// step: the next matrix then takes the tensions of the lengths (exact Newton for that
+/// iteration). A flat stiff cloth at a long step (cloth-8 at k = 1e8 and dt = 1 s) starts
+/// at zero tension, where a straight step that turns a spring lengthens it only to second
+/// order, so the predicted tensions stay near zero while the lengths stretch, and the line
+/// search takes 3e-5 of each step for 2000 iterations; with this rule that step converges
+/// (in about 1600). At 0.1 the cloth benchmarks' counts stay as they were (cloth-32 at k = 1e3
+/// to 1e9, 30 steps: 8.67 to 22.3 iterations per step, against 8.87 to 21.0); at 0.6 they grow
+/// by up to 50% (measurements in `benches/README.md`).
+const RESYNC_BELOW: Real = 0.1;
+
 impl NewtonSolver {
     /// The tensions at the lengths of the current iterate.
     pub(super) fn start_tensions(&mut self, scene: &Scene) {
@@ -44,8 +55,13 @@ impl NewtonSolver {
         }
     }
 
-    /// Moves the tensions by the accepted fraction `alpha` of the step towards the predicted.
-    pub(super) fn move_tensions(&mut self, alpha: Real) {
+    /// Moves the tensions by the accepted fraction `alpha` of the step towards the predicted;
+    /// below [`RESYNC_BELOW`], takes the tensions the new lengths give instead.
+    pub(super) fn move_tensions(&mut self, scene: &Scene, alpha: Real) {
+        if alpha < RESYNC_BELOW {
+            self.start_tensions(scene);
+            return;
+        }
         for (t, p) in self.tension.iter_mut().zip(&self.predicted) {
             *t += alpha * (p - *t);
         }
