@@ -97,3 +97,20 @@ def test_backward_euler_energy_decreases_and_midpoint_conserves_it():
         e0 = sim.energy().total()
         sim.advance(0.1, 100)
         assert check(e0, sim.energy().total()), repr(integrator)
+
+
+def test_the_position_error_a_step_leaves_is_measured_and_within_the_default_bound():
+    # cloth-12 on the cloth benchmark's definition: rest lengths 1/11 m at the smallest. The
+    # default rule stops once the position error is at most 1e-6 of it, measured.
+    smallest_rest_length = 1 / 11
+    options = mote.NewtonOptions(estimate_error=True)
+    sim = mote.Simulation(mote.problems.cloth(12, 1e7), mote.BackwardEuler(options))
+    for _ in range(10):
+        stats = sim.step(1 / 60)
+        assert stats.converged and stats.error_estimate is not None
+        assert 0 <= stats.error_estimate <= 1e-6 * smallest_rest_length
+        assert stats.error_estimates >= 1 and stats.as_dict()["error_estimate"] == stats.error_estimate
+    # Explicit steps solve nothing, so there is nothing to measure.
+    assert mote.Simulation(mote.problems.cloth(4), "symplectic_euler").step(1e-5).error_estimate is None
+    with pytest.raises(mote.InputError, match="position_tolerance"):
+        mote.NewtonOptions(position_tolerance=-1.0)
