@@ -27,12 +27,22 @@
 //! 3. [`tensions`]: predict each spring's tension after the correction; the next matrix takes
 //!    its transverse stiffness there (Newton with the tensions as unknowns, eliminated);
 //! 4. [`line_search`]: backtracking (Armijo) on `E`;
-//! 5. [`stopping`]: the residual per particle against the tolerance and the round-off floor.
+//! 5. [`stopping`]: the position error the iterate leaves, against `position_tolerance` times
+//!    the smallest rest length. The contraction of the corrections predicts when it is met;
+//!    then one correction of the projected system at the tensions of the lengths measures it
+//!    ([`crate::StepStats::error_estimate`]), and the iteration stops only if the measurement
+//!    agrees. Also the residual per particle against its tolerance and round-off floor (that
+//!    too is measured before stopping when the position rule is on: at k = 1e9 the floor
+//!    stopped a cloth-20 step with 1e-3 of a rest length left).
 //!
-//! Where it is slow: very stiff, large cloth, whose first steps fall back to the projected
-//! matrix in almost every iteration (at k = 1e5 a compressive strain of 4e-8 already outweighs
-//! the masses, `m l / (k h^2)`); iterations per step grow with k and with N. The measured
-//! counts are in `benches/README.md`.
+//! Where it is slow: large cloth, whose buckling steps fall back to the projected matrix in
+//! most iterations (at N = 100 and k = 1e3 a compressive strain of 4e-6 already outweighs the
+//! masses, `m l / (k h^2)`), where the corrections stay near 1e-3 of a rest length for a
+//! hundred iterations while the iterate wanders among buckled shapes; iterations per step
+//! grow with k and with N. A trust region (Steihaug–Toint CG in the factor's norm), a warm
+//! start from the last step's velocity change, faer's parallel factorisation and skipping the
+//! exact factorisation after a fallback were measured and lost; the counts and the losers
+//! are in `benches/README.md`.
 
 mod direction;
 mod line_search;
