@@ -6,8 +6,8 @@
 mod common;
 
 use mote::{
-    BackwardEuler, Collider, Force, ForceError, Integrator, Particle, Real, Scene, Shape,
-    Simulation, StepError, Vec3, VelocityVerlet,
+    BackwardEuler, Collider, Force, ForceError, ForceFault, Integrator, Mat3, Particle, Real,
+    Scene, Shape, Simulation, StepError, Vec3, VelocityVerlet,
 };
 
 /// A point particle at the exact centre of a sphere, moving: the projection out of the sphere
@@ -211,5 +211,130 @@ fn derived_quantities_that_overflow_are_refused_or_scaled() {
             unit.signed_distance(&below, 0.0),
             epsilon = 1e-15
         );
+    }
+}
+
+/// A force `f = K (x - x0)` on every particle (an anti-spring pushing particles away from
+/// `x0`), with its analytic Jacobian `df/dx = K I`, or one returning `value` as its Jacobian.
+#[derive(Debug)]
+struct Repulsion {
+    stiffness: Real,
+    jacobian: Option<Real>,
+}
+
+impl Force for Repulsion {
+    fn add_forces(
+        &self,
+        _: Real,
+        x: &[Vec3],
+        _: &[Vec3],
+        f: &mut [Vec3],
+    ) -> Result<(), ForceError> {
+        for (fi, xi) in f.iter_mut().zip(x) {
+            *fi += xi * self.stiffness;
+        }
+        Ok(())
+    }
+
+    fn add_jacobian(
+        &self,
+        _: Real,
+        x: &[Vec3],
+        _: &[Vec3],
+        jacobian: &mut mote::Jacobian<'_>,
+    ) -> Option<Result<(), ForceError>> {
+        let k = self.jacobian.unwrap_or(self.stiffness);
+        for i in 0..x.len() {
+            jacobian.add(i, i, Mat3::identity() * k, Mat3::zeros());
+        }
+        Some(Ok(()))
+    }
+}
+
+/// A force that returns NaN on particle 1.
+#[derive(Debug)]
+struct NanOnSecond;
+
+impl Force for NanOnSecond {
+    fn add_forces(
+        &self,
+        _: Real,
+        _: &[Vec3],
+        _: &[Vec3],
+        f: &mut [Vec3],
+    ) -> Result<(), ForceError> {
+        f[1].y = Real::NAN;
+        Ok(())
+    }
+}
+
+/// Two free particles of 1 kg under gravity (so that Newton has a step to solve).
+fn two_free_particles() -> Scene {
+    let mut scene = Scene::new();
+    scene.set_gravity(Vec3::new(0.0, -9.8, 0.0)).unwrap();
+    scene
+        .add_particles([Particle::new(Vec3::x()), Particle::new(Vec3::y())])
+        .unwrap();
+    scene
+}
+
+/// What is wrong with a user force's output is reported against that force, with the state
+/// unchanged: a non-finite force under every integrator, a non-finite Jacobian, and a
+/// Jacobian that makes the Newton matrix indefinite (`M - h^2 K I` with `K h^2 = 4 m`: no
+/// projection of springs can make it positive definite). The third force is the culprit in
+/// both Newton cases, after two harmless ones.
+#[test]
+fn a_faulty_user_force_is_named() {
+    fn fault(sim: &mut Simulation) -> (usize, ForceFault) {
+        let before = sim.state().clone();
+        let fault = match sim.step(0.1) {
+            Err(StepError::Force { force, source, .. }) => (
+                force,
+                *source.downcast::<ForceFault>().expect("a ForceFault"),
+            ),
+            other => panic!("expected a force fault, got {other:?}"),
+        };
+        assert_eq!(sim.state(), &before);
+        fault
+    }
+    let harmless = || Repulsion {
+        stiffness: 0.0,
+        jacobian: None,
+    };
+    for integrator in mote::integrate::INTEGRATORS {
+        let mut scene = two_free_particles();
+        scene.add_force(harmless()).unwrap();
+        scene.add_force(NanOnSecond).unwrap();
+        let mut sim = Simulation::with_boxed(scene, (integrator.make)());
+        assert_eq!(
+            fault(&mut sim),
+            (1, ForceFault::NonFiniteForce { particle: 1 }),
+            "{}",
+            integrator.name
+        );
+    }
+    let faulty = [
+        (
+            Repulsion {
+                stiffness: 0.0,
+                jacobian: Some(Real::INFINITY),
+            },
+            ForceFault::NonFiniteJacobian { i: 0, j: 0 },
+        ),
+        (
+            Repulsion {
+                stiffness: 400.0,
+                jacobian: None,
+            },
+            ForceFault::IndefiniteJacobian,
+        ),
+    ];
+    for (force, expected) in faulty {
+        let mut scene = two_free_particles();
+        scene.add_force(harmless()).unwrap();
+        scene.add_force(harmless()).unwrap();
+        scene.add_force(force).unwrap();
+        let mut sim = Simulation::new(scene, BackwardEuler::default());
+        assert_eq!(fault(&mut sim), (2, expected));
     }
 }

@@ -171,6 +171,16 @@ def test_a_force_callback_returning_garbage_is_a_force_error():
         scene.add_force("not callable")
 
 
+def test_a_force_callback_returning_nan_is_named():
+    scene = oscillator()
+    scene.add_force(lambda x, v, t: np.full_like(x, np.nan))
+    for integrator in ["symplectic_euler", "rk4", "backward_euler"]:
+        sim = mote.Simulation(scene, integrator)
+        with pytest.raises(mote.ForceError, match=r"forces\[0\] failed: it returned a non-finite force on particle") as info:
+            sim.step(0.01)
+        assert info.value.force == 0 and sim.time == 0.0
+
+
 def test_a_python_force_with_and_without_jacobian_matches_the_builtin_drag():
     """Linear drag -c v from Python (finite differences, then an analytic Jacobian) under
     backward Euler gives the built-in drag's trajectory."""

@@ -150,6 +150,33 @@ pub enum SceneError {
 /// The error a user force returns; it is passed through unchanged in [`StepError::Force`].
 pub type ForceError = Box<dyn std::error::Error + Send + Sync>;
 
+/// What the engine found wrong with a user force's output: the source of a
+/// [`StepError::Force`] naming that force.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ForceFault {
+    /// It added a non-finite force.
+    #[error("it returned a non-finite force on particle {particle}")]
+    NonFiniteForce {
+        /// The first particle whose force is not finite.
+        particle: usize,
+    },
+    /// Its Jacobian (analytic, or differences of its forces) has a non-finite block.
+    #[error("its Jacobian block df[{i}]/d(x, v)[{j}] is not finite")]
+    NonFiniteJacobian {
+        /// The particle whose force it is.
+        i: usize,
+        /// The particle it is differentiated by.
+        j: usize,
+    },
+    /// Its Jacobian makes the Newton matrix indefinite even with every spring projected: the
+    /// force grows along some motion faster than the masses and springs hold it (`M - h df/dv
+    /// - h^2 df/dx` has a non-positive direction).
+    #[error(
+        "its Jacobian makes the Newton matrix indefinite (the force grows faster than the masses hold it at this step)"
+    )]
+    IndefiniteJacobian,
+}
+
 /// A step could not be taken. The state given to the step is unchanged.
 #[derive(Debug, thiserror::Error)]
 pub enum StepError {

@@ -54,7 +54,7 @@ pub mod stats;
 #[cfg(feature = "collision")]
 pub use collision::{Collider, Material, Response, Shape};
 pub use diagnostics::Energy;
-pub use error::{ForceError, Quantity, SceneError, ShapeError, StepError};
+pub use error::{ForceError, ForceFault, Quantity, SceneError, ShapeError, StepError};
 pub use forces::{Coupling, Force, Jacobian};
 #[cfg(feature = "implicit")]
 pub use integrate::{BackwardEuler, Hessian, ImplicitMidpoint, LinearSolver, NewtonOptions};

@@ -3,7 +3,7 @@
 //! Each kind is evaluated only when the scene has it: a scene without springs runs no spring
 //! loop, a scene without drag no drag term.
 
-use crate::error::{ForceError, StepError};
+use crate::error::{ForceError, ForceFault, StepError};
 use crate::forces::spring;
 use crate::math::{Real, Vec3};
 use crate::scene::Scene;
@@ -53,7 +53,9 @@ pub(crate) fn add_springs(scene: &Scene, x: &[Vec3], v: &[Vec3], f: &mut [Vec3])
     }
 }
 
-/// Adds every user force at `(t, x, v)` into `f`.
+/// Adds every user force at `(t, x, v)` into `f`. A force that makes a finite `f` non-finite
+/// fails with [`ForceFault::NonFiniteForce`], naming it (a non-finite `f` before the user
+/// forces is the state's divergence, reported by the integrator).
 #[inline]
 pub(crate) fn add_user(
     scene: &Scene,
@@ -62,10 +64,19 @@ pub(crate) fn add_user(
     v: &[Vec3],
     f: &mut [Vec3],
 ) -> Result<(), UserForceFailure> {
+    let check = first_non_finite(f).is_none();
     for (index, force) in scene.forces().iter().enumerate() {
         force.add_forces(t, x, v, f).map_err(|e| (index, e))?;
+        if let Some(particle) = first_non_finite(f).filter(|_| check) {
+            return Err((index, Box::new(ForceFault::NonFiniteForce { particle })));
+        }
     }
     Ok(())
+}
+
+/// The first entry of `f` with a non-finite component.
+fn first_non_finite(f: &[Vec3]) -> Option<usize> {
+    f.iter().position(|fi| !fi.iter().all(|c| c.is_finite()))
 }
 
 /// Sets `f` to the total force \[N\] at `(t, x, v)`.

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use crate::error::StepError;
+use crate::error::{ForceFault, StepError};
 use crate::forces::{JacobianBlock, jacobian, spring};
 use crate::integrate::forces::force_failure;
 use crate::linsolve::{BlockMatrix, NONE};
@@ -45,11 +45,33 @@ impl NewtonSolver {
             return Ok(());
         }
         // Only an indefinite user-force Jacobian can get here.
-        Err(StepError::NewtonDidNotConverge {
-            step: p.step,
-            iterations: stats.newton_iterations as usize,
-            residual: self.residual_norm(p),
-        })
+        Err(force_failure(
+            p.step,
+            (
+                self.indefinite_force(p, stats),
+                Box::new(ForceFault::IndefiniteJacobian),
+            ),
+        ))
+    }
+
+    /// The user force whose Jacobian alone makes the projected matrix indefinite (the first
+    /// with a Jacobian if only their sum does).
+    fn indefinite_force(&mut self, p: &StepProblem<'_>, stats: &mut StepStats) -> usize {
+        let mut first = None;
+        for force in 0..self.jacobian_ranges.len() {
+            let range = self.jacobian_ranges[force].clone();
+            if range.is_empty() {
+                continue;
+            }
+            first.get_or_insert(force);
+            let (y, t, jacobian) = (&self.y, &self.tension, &self.jacobian[range]);
+            assemble(&mut self.blocks, p.scene, y, t, jacobian, p.h, true);
+            stats.jacobian_assemblies += 1;
+            if !self.solve_linear(true, stats) {
+                return force;
+            }
+        }
+        first.unwrap_or(0)
     }
 
     /// The position error the current iterate leaves \[m\]: `dt |dw|_inf` for the correction
@@ -95,10 +117,19 @@ impl NewtonSolver {
     /// one, forward differences otherwise.
     fn user_jacobian(&mut self, p: &StepProblem<'_>) -> Result<(), StepError> {
         self.jacobian.clear();
+        self.jacobian_ranges.clear();
         for (index, force) in p.scene.forces().iter().enumerate() {
             let fd = &mut self.differences;
+            let start = self.jacobian.len();
             jacobian::add_jacobian(&**force, p.t, &self.y, &self.w, fd, &mut self.jacobian)
                 .map_err(|e| force_failure(p.step, (index, e)))?;
+            let finite = |m: &Mat3| m.iter().all(|c| c.is_finite());
+            let own = &self.jacobian[start..];
+            if let Some(b) = own.iter().find(|b| !(finite(&b.dfdx) && finite(&b.dfdv))) {
+                let fault = ForceFault::NonFiniteJacobian { i: b.i, j: b.j };
+                return Err(force_failure(p.step, (index, Box::new(fault))));
+            }
+            self.jacobian_ranges.push(start..self.jacobian.len());
         }
         Ok(())
     }

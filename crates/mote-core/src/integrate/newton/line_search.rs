@@ -2,7 +2,7 @@
 //! step, or where the projected matrix gave the direction from the minimiser of the full
 //! quadratic model along it.
 
-use crate::error::StepError;
+use crate::error::{ForceFault, StepError};
 use crate::math::{EPS, Real};
 use crate::stats::StepStats;
 
@@ -66,14 +66,25 @@ impl NewtonSolver {
                 }
                 // A trial too long for the forces to stay finite is a reason to backtrack;
                 // a user force's own error is not (it goes back to the caller unchanged).
-                Err(e @ StepError::Diverged { .. }) if !search => return Err(e),
-                Err(StepError::Diverged { .. }) => {}
-                Err(e) => return Err(e),
+                Err(e) if !search || !non_finite(&e) => return Err(e),
+                Err(_) => {}
             }
             alpha *= 0.5;
             backtracks += 1;
             stats.line_search_backtracks += 1;
         }
+    }
+}
+
+/// Whether `e` says the forces of a trial were not finite (the state's, or a user force's).
+fn non_finite(e: &StepError) -> bool {
+    match e {
+        StepError::Diverged { .. } => true,
+        StepError::Force { source, .. } => matches!(
+            source.downcast_ref::<ForceFault>(),
+            Some(ForceFault::NonFiniteForce { .. })
+        ),
+        _ => false,
     }
 }
 

@@ -120,6 +120,8 @@ pub(crate) struct NewtonSolver {
     rhs: Vec<Real>,
     // User-force Jacobians.
     jacobian: Vec<JacobianBlock>,
+    /// The blocks of each user force in `jacobian`.
+    jacobian_ranges: Vec<std::ops::Range<usize>>,
     differences: Differences,
     /// The scene's smallest rest length (1 m without springs): the length scale of the
     /// stopping rule \[m\].
@@ -188,6 +190,7 @@ impl NewtonSolver {
             tension: vec![0.0; scene.spring_count()],
             predicted: vec![0.0; scene.spring_count()],
             jacobian: Vec::new(),
+            jacobian_ranges: Vec::with_capacity(scene.force_count()),
             differences: Differences::new(if users { n } else { 0 }),
             length_scale: length_scale(scene),
         }
