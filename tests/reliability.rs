@@ -338,3 +338,28 @@ fn a_faulty_user_force_is_named() {
         assert_eq!(fault(&mut sim), (2, expected));
     }
 }
+
+/// A run whose step fails midway keeps the frames recorded before it: forward Euler on a
+/// stiff chain at a step past its stability limit, stopped by the energy guard.
+#[test]
+fn a_run_that_fails_midway_keeps_its_frames() {
+    let scene = mote::problems::chain(10, 1e6, 0.0, 0.01, 0.05).unwrap();
+    let mut sim = Simulation::new(scene, mote::ForwardEuler::new());
+    sim.set_stability_check(mote::StabilityCheck::Ignore);
+    sim.set_energy_guard(Some(1e3));
+    let failed = sim.run_while(10.0, 1e-3, 1, || true).unwrap_err();
+    let step = match failed.error {
+        StepError::EnergyGrowth { step, .. } | StepError::Diverged { step, .. } => step,
+        other => panic!("expected a blow-up, got {other}"),
+    };
+    let frames = &failed.trajectory;
+    assert!(step > 1);
+    assert_eq!(frames.times.len() as u64, step);
+    assert_eq!(frames.stats.steps, step - 1);
+    assert_eq!(sim.state().step(), step - 1);
+    let n = sim.state().particle_count();
+    assert_eq!(
+        &frames.positions[frames.positions.len() - n..],
+        sim.state().positions()
+    );
+}

@@ -7,7 +7,9 @@ callback is propagated unchanged, not wrapped.
 
 
 class MoteError(Exception):
-    """Base class of every mote error."""
+    """Base class of every mote error. An error that ends ``Simulation.run`` midway (and a
+    KeyboardInterrupt that stops it) carries the frames recorded before it in
+    ``.trajectory``."""
 
 
 class InputError(MoteError, ValueError):

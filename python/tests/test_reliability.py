@@ -24,6 +24,32 @@ def test_a_long_advance_stops_on_ctrl_c_at_a_completed_step():
     assert sim.time == pytest.approx(sim.step_count * 1e-5, rel=1e-9)
 
 
+def test_a_long_run_stops_on_ctrl_c_and_keeps_its_frames():
+    sim = mote.Simulation(problems.cloth(32, 1e3), "symplectic_euler")
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt) as info:
+        sim.run(duration=100.0, dt=1e-5, record_every=100)
+    timer.join()
+    frames = info.value.trajectory
+    # Frames every 100 steps up to the last completed step, which is the simulation's state.
+    assert 1 < len(frames) and 0 < sim.step_count < 10**7
+    assert frames.stats.steps == sim.step_count and len(frames) == sim.step_count // 100 + 1
+    np.testing.assert_allclose(frames.times, np.arange(len(frames)) * 100 * 1e-5, rtol=1e-9)
+
+
+def test_a_run_that_fails_midway_keeps_its_frames():
+    # Forward Euler far past its stable step on a stiff chain blows up after some steps.
+    scene = problems.chain(10, 1e6, 0.0, 0.01, 0.05)
+    sim = mote.Simulation(scene, "forward_euler", stability="ignore", energy_guard=1e3)
+    with pytest.raises(mote.DivergenceError) as info:
+        sim.run(duration=10.0, dt=1e-3, record_every=1)
+    frames = info.value.trajectory
+    assert info.value.step > 1 and len(frames) == info.value.step
+    assert frames.stats.steps == sim.step_count == info.value.step - 1
+    np.testing.assert_array_equal(frames.positions[-1], sim.positions)
+
+
 def test_runs_are_checked_before_they_start():
     sim = mote.Simulation(problems.cloth(32, 1e3), "velocity_verlet")
     with pytest.raises(mote.InputError, match="more than a run can count"):
@@ -88,3 +114,14 @@ def test_a_negative_spring_endpoint_is_named_by_row_and_column():
     with pytest.raises(mote.InputError, match=r"pairs\[1\]\[1\]: index must be >= 0, got -1"):
         scene.add_springs([[0, 1], [1, -1]], stiffness=1.0)
     assert scene.spring_count == 0
+
+
+def test_a_measurement_too_long_to_count_is_refused():
+    from mote import _mote
+
+    problem = _mote.Problem("harmonic")
+    with pytest.raises(mote.InputError, match="per_sample"):
+        problem.measure("rk4", 2**64 - 1)
+    with pytest.raises(mote.InputError, match="repeats"):
+        problem.measure("rk4", 1, repeats=10**6)
+    assert problem.measure("rk4", 2, repeats=1)["steps"] > 0

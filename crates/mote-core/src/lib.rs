@@ -61,7 +61,7 @@ pub use integrate::{BackwardEuler, Hessian, ImplicitMidpoint, LinearSolver, Newt
 pub use integrate::{ForwardEuler, Integrator, Rk4, SymplecticEuler, VelocityVerlet};
 pub use math::{Mat3, Real, Vec3};
 pub use scene::{Particle, Scene, Spring};
-pub use simulation::{Simulation, StabilityCheck, Trajectory};
+pub use simulation::{FailedRun, Simulation, StabilityCheck, Trajectory};
 pub use stability::FrequencyEstimate;
 pub use state::State;
 pub use stats::StepStats;

@@ -39,6 +39,16 @@ pub struct Trajectory {
     pub stats: StepStats,
 }
 
+/// A run a step of which failed: the frames it recorded before, and the step's error.
+#[derive(Debug, thiserror::Error)]
+#[error("{error}")]
+pub struct FailedRun {
+    /// The frames recorded before the failing step (none if the run was refused at once).
+    pub trajectory: Trajectory,
+    /// Why the step failed.
+    pub error: StepError,
+}
+
 /// The most steps a run takes: 2^53, the largest count every step of which an `f64` time
 /// can tell apart.
 const MAX_STEPS: Real = 9_007_199_254_740_992.0;
@@ -245,36 +255,79 @@ impl Simulation {
         dt: Real,
         record_every: u64,
     ) -> Result<Trajectory, StepError> {
+        self.run_while(duration, dt, record_every, || true)
+            .map_err(|failed| failed.error)
+    }
+
+    /// [`Simulation::run`], asking `keep_going` before each step: when it says no, the run
+    /// stops there and returns the frames recorded so far (a caller that stops it knows it
+    /// did: Python's `run` stops this way on Ctrl-C). A step that fails ends the run with a
+    /// [`FailedRun`], which keeps those frames too; the state is the one before the failing
+    /// step.
+    ///
+    /// ```
+    /// use mote_core::{Particle, Scene, Simulation, SymplecticEuler, Vec3};
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let mut scene = Scene::new();
+    /// scene.add_particle(Particle::new(Vec3::zeros()).with_velocity(Vec3::x()))?;
+    /// let mut sim = Simulation::new(scene, SymplecticEuler::new());
+    /// let mut budget = 30;
+    /// let trajectory = sim.run_while(1.0, 0.01, 10, || { budget -= 1; budget >= 0 })?;
+    /// assert_eq!(trajectory.stats.steps, 30); // stopped after 30 of 100 steps
+    /// assert_eq!(trajectory.times.len(), 4); // t = 0, 0.1, 0.2, 0.3
+    /// # Ok(()) }
+    /// ```
+    pub fn run_while(
+        &mut self,
+        duration: Real,
+        dt: Real,
+        record_every: u64,
+        mut keep_going: impl FnMut() -> bool,
+    ) -> Result<Trajectory, Box<FailedRun>> {
+        let failed = |error| {
+            Box::new(FailedRun {
+                trajectory: Trajectory::default(),
+                error,
+            })
+        };
         if !(duration.is_finite() && duration >= 0.0) {
-            return Err(StepError::InvalidRun {
+            return Err(failed(StepError::InvalidRun {
                 parameter: "duration",
                 value: duration,
-            });
+            }));
         }
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(StepError::InvalidTimeStep { dt });
+            return Err(failed(StepError::InvalidTimeStep { dt }));
         }
         if record_every == 0 {
-            return Err(StepError::InvalidRun {
+            return Err(failed(StepError::InvalidRun {
                 parameter: "record_every",
                 value: 0.0,
-            });
+            }));
         }
         // Finite and positive arguments: the ratio is a number (infinite past f64::MAX).
         let ratio = duration / dt;
         let steps = ratio.round();
         if steps > MAX_STEPS {
-            return Err(StepError::TooManySteps { steps: ratio });
+            return Err(failed(StepError::TooManySteps { steps: ratio }));
         }
         if (ratio - steps).abs() > WHOLE_STEPS * steps.max(1.0) {
-            return Err(StepError::NotWholeSteps { duration, dt });
+            return Err(failed(StepError::NotWholeSteps { duration, dt }));
         }
         let steps = steps as u64;
         let mut trajectory = Trajectory::default();
-        trajectory.reserve(self.state.particle_count(), steps / record_every + 1)?;
+        trajectory
+            .reserve(self.state.particle_count(), steps / record_every + 1)
+            .map_err(failed)?;
         trajectory.record(self);
         for k in 1..=steps {
-            trajectory.stats += self.step(dt)?;
+            if !keep_going() {
+                break;
+            }
+            match self.step(dt) {
+                Ok(stats) => trajectory.stats += stats,
+                Err(error) => return Err(Box::new(FailedRun { trajectory, error })),
+            }
             if k % record_every == 0 {
                 trajectory.record(self);
             }

@@ -1,7 +1,7 @@
 //! The built-in accuracy problems and one work-precision measurement, for `mote report`.
 
-use mote_core::Vec3;
 use mote_core::report::{self, Reference};
+use mote_core::{Real, Vec3};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -92,6 +92,23 @@ impl PyProblem {
         repeats: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
         let (spec, _) = integrators::resolve(integrator)?;
+        // A run counts at most 2^53 steps (an f64 time tells them apart); a count past it
+        // wrapped and ran forever.
+        let steps = (per_sample as Real) * (report::SAMPLES as Real);
+        if steps > 9_007_199_254_740_992.0 {
+            return Err(errors::input(
+                py,
+                format!(
+                    "per_sample: {per_sample} steps per sample make {steps:e} steps, more than a run can count (2^53)"
+                ),
+            ));
+        }
+        if repeats > 1000 {
+            return Err(errors::input(
+                py,
+                format!("repeats: at most 1000, got {repeats}"),
+            ));
+        }
         self.ensure_truth(py)?;
         let (truth, _) = self.truth.as_ref().expect("computed above");
         let problem = &self.problem;

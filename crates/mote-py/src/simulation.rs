@@ -1,6 +1,6 @@
 //! `mote.Simulation`, `mote.State`, `mote.StepStats` and `mote.Trajectory`.
 
-use mote_core::{Energy, Real, Simulation, State, StepStats, Vec3};
+use mote_core::{Energy, Real, Simulation, State, StepStats, Trajectory, Vec3};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
@@ -399,7 +399,9 @@ impl PySimulation {
     }
 
     /// Runs for `duration` [s] in steps of `dt`, recording every `record_every` steps (and
-    /// the initial state) into a Trajectory.
+    /// the initial state) into a Trajectory. Ctrl-C (checked about every 50 ms) stops it at
+    /// a completed step with KeyboardInterrupt; a failing step raises its error. Either way
+    /// the exception's `trajectory` holds the frames recorded so far.
     #[pyo3(signature = (duration, dt, record_every = 1))]
     fn run(
         &mut self,
@@ -410,30 +412,33 @@ impl PySimulation {
     ) -> PyResult<PyTrajectory> {
         let n = self.sim.state().particle_count();
         let sim = &mut self.sim;
-        let result = py.detach(|| sim.run(duration, dt, record_every));
+        let mut interrupt = None;
+        let result = py.detach(|| {
+            let mut checked = std::time::Instant::now();
+            sim.run_while(duration, dt, record_every, || {
+                if checked.elapsed() < SIGNAL_INTERVAL {
+                    return true;
+                }
+                checked = std::time::Instant::now();
+                interrupt = Python::attach(|py| py.check_signals().err());
+                interrupt.is_none()
+            })
+        });
         self.warn(py)?;
-        let trajectory = result.map_err(|e| errors::step(py, e))?;
-        let f = trajectory.times.len();
-        let flat = |v: &[Vec3]| v.iter().flat_map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>();
-        let energies: Vec<Real> = trajectory.energies.iter().map(|e| e.total()).collect();
-        Ok(PyTrajectory {
-            times: PyArray1::from_vec(py, trajectory.times).into_any().unbind(),
-            positions: PyArray1::from_vec(py, flat(&trajectory.positions))
-                .reshape([f, n, 3])?
-                .into_any()
-                .unbind(),
-            velocities: PyArray1::from_vec(py, flat(&trajectory.velocities))
-                .reshape([f, n, 3])?
-                .into_any()
-                .unbind(),
-            energies: PyArray1::from_vec(py, energies).into_any().unbind(),
-            stats: Py::new(
-                py,
-                PyStepStats {
-                    inner: trajectory.stats,
-                },
-            )?,
-        })
+        let (trajectory, error) = match result {
+            Ok(trajectory) => (trajectory, interrupt),
+            Err(failed) => (failed.trajectory, Some(errors::step(py, failed.error))),
+        };
+        let trajectory = trajectory_to_py(py, trajectory, n)?;
+        match error {
+            None => Ok(trajectory),
+            Some(error) => {
+                error
+                    .value(py)
+                    .setattr("trajectory", Py::new(py, trajectory)?)?;
+                Err(error)
+            }
+        }
     }
 
     /// Current positions (N, 3) [m] (a copy: later steps do not change it).
@@ -565,4 +570,30 @@ pub fn _simulation_from(
     )?;
     sim.set_state(py, state)?;
     Ok(sim)
+}
+
+/// The frames of a run as numpy arrays: times (F,), positions and velocities (F, N, 3),
+/// total energies (F,).
+fn trajectory_to_py(py: Python<'_>, trajectory: Trajectory, n: usize) -> PyResult<PyTrajectory> {
+    let f = trajectory.times.len();
+    let flat = |v: &[Vec3]| v.iter().flat_map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>();
+    let energies: Vec<Real> = trajectory.energies.iter().map(|e| e.total()).collect();
+    Ok(PyTrajectory {
+        times: PyArray1::from_vec(py, trajectory.times).into_any().unbind(),
+        positions: PyArray1::from_vec(py, flat(&trajectory.positions))
+            .reshape([f, n, 3])?
+            .into_any()
+            .unbind(),
+        velocities: PyArray1::from_vec(py, flat(&trajectory.velocities))
+            .reshape([f, n, 3])?
+            .into_any()
+            .unbind(),
+        energies: PyArray1::from_vec(py, energies).into_any().unbind(),
+        stats: Py::new(
+            py,
+            PyStepStats {
+                inner: trajectory.stats,
+            },
+        )?,
+    })
 }
