@@ -36,13 +36,14 @@ fn a_particle_at_the_centre_of_a_sphere_is_pushed_out_finitely() {
     }
 }
 
-/// Colliders at the edges of the numbers (radius 1e308 or 1e-300 about a particle at the
-/// centre, a box spinning at 1e308 rad/s): every step ends in a finite state or a typed
-/// divergence error that leaves the state as it was, never NaN reported as success.
+/// Colliders at the edges of the numbers (radius 1e100, the largest a shape may have, or
+/// 1e-300 about a particle at the centre, a box spinning at 1e308 rad/s): every step ends in
+/// a finite state or a typed divergence error that leaves the state as it was, never NaN
+/// reported as success.
 #[test]
 fn extreme_colliders_end_in_a_finite_state_or_a_typed_error() {
     let colliders = [
-        Collider::new(Shape::sphere(1e308).unwrap()),
+        Collider::new(Shape::sphere(Shape::MAX_EXTENT).unwrap()),
         Collider::new(Shape::sphere(1e-300).unwrap()),
         Collider::new(Shape::cuboid(Vec3::repeat(0.5)).unwrap())
             .moving(Vec3::zeros(), Vec3::new(0.0, 1e308, 0.0)),
@@ -362,4 +363,40 @@ fn a_run_that_fails_midway_keeps_its_frames() {
         &frames.positions[frames.positions.len() - n..],
         sim.state().positions()
     );
+}
+
+/// Shapes larger than the collision queries can square are refused, naming the parameter:
+/// parry's contact search indexed out of bounds and panicked in every step on a height field
+/// of 1e200 m heights.
+#[test]
+fn shapes_beyond_the_largest_extent_are_refused() {
+    let huge = 1e150;
+    let refused = [
+        Shape::sphere(huge).unwrap_err(),
+        Shape::cuboid(Vec3::new(1.0, huge, 1.0)).unwrap_err(),
+        Shape::capsule(Vec3::x() * huge, -Vec3::x() * huge, 0.3).unwrap_err(),
+        Shape::height_field(&[vec![1e200, -1e200], vec![0.0, 0.0]], Vec3::repeat(1.0)).unwrap_err(),
+        Shape::height_field(&[vec![1e60, 0.0], vec![0.0, 0.0]], Vec3::repeat(1e60)).unwrap_err(),
+        Shape::half_space(Vec3::y(), huge).unwrap_err(),
+    ];
+    let parameters: Vec<String> = refused
+        .iter()
+        .map(|e| match e {
+            mote::ShapeError::TooLarge { parameter, .. } => parameter.clone(),
+            other => panic!("expected TooLarge, got {other}"),
+        })
+        .collect();
+    assert_eq!(
+        parameters,
+        [
+            "radius",
+            "half_extents.y",
+            "a",
+            "heights[0][0]",
+            "heights[0][0] * scale.y",
+            "offset"
+        ]
+    );
+    // A normal is a direction: its size does not matter (see below).
+    assert!(Shape::half_space(Vec3::y() * 1e300, 0.0).is_ok());
 }

@@ -125,3 +125,14 @@ def test_a_measurement_too_long_to_count_is_refused():
     with pytest.raises(mote.InputError, match="repeats"):
         problem.measure("rk4", 1, repeats=10**6)
     assert problem.measure("rk4", 2, repeats=1)["steps"] > 0
+
+
+def test_shapes_too_large_to_query_are_refused():
+    # parry's contact search panicked in every step against these (PanicException escapes
+    # `except MoteError`); they are refused when built, naming the parameter.
+    with pytest.raises(mote.ShapeError, match=r"heights\[0\]\[0\]") as info:
+        mote.HeightField([[1e300, -1e300], [0.0, 0.0]])
+    assert info.value.value == 1e300 and info.value.parameter == "heights[0][0]"
+    with pytest.raises(mote.ShapeError, match="largest extent"):
+        mote.Capsule((1e300, 0, 0), (-1e300, 0, 0), 0.3)
+    mote.Sphere(1e100)  # the largest extent is accepted

@@ -311,6 +311,19 @@ pub enum ShapeError {
         /// The parameter (`"radius"`, `"vertices[3]"`, …).
         parameter: String,
     },
+    /// A coordinate or length is larger than the collision queries can square
+    /// ([`crate::Shape::MAX_EXTENT`]).
+    #[error(
+        "{shape}: {parameter} is {value:e} m, beyond the largest extent a shape may have (1e100 m)"
+    )]
+    TooLarge {
+        /// The shape.
+        shape: &'static str,
+        /// The parameter (`"a"`, `"heights[0][1]"`, …).
+        parameter: String,
+        /// Its largest component \[m\].
+        value: Real,
+    },
     /// A length that must be positive is not.
     #[error("{shape}: {parameter} must be > 0, got {value}")]
     NotPositive {

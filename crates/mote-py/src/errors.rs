@@ -127,6 +127,15 @@ pub fn shape(py: Python<'_>, e: ShapeError) -> PyErr {
         ShapeError::NonFinite { shape, parameter } => {
             vec![("shape", v(shape)), ("parameter", v(parameter))]
         }
+        ShapeError::TooLarge {
+            shape,
+            parameter,
+            value,
+        } => vec![
+            ("shape", v(shape)),
+            ("parameter", v(parameter)),
+            ("value", v(value)),
+        ],
         ShapeError::NotPositive {
             shape,
             parameter,

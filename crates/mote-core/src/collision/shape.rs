@@ -51,15 +51,24 @@ impl fmt::Debug for Shape {
     }
 }
 
+/// Checks that the components `v` of `parameter` are finite and within
+/// [`Shape::MAX_EXTENT`].
 fn finite(shape: &'static str, parameter: &str, v: &[Real]) -> Result<(), ShapeError> {
-    if v.iter().all(|c| c.is_finite()) {
-        Ok(())
-    } else {
-        Err(ShapeError::NonFinite {
+    if !v.iter().all(|c| c.is_finite()) {
+        return Err(ShapeError::NonFinite {
             shape,
             parameter: parameter.to_string(),
-        })
+        });
     }
+    let value = v.iter().fold(0.0, |m: Real, c| m.max(c.abs()));
+    if value > Shape::MAX_EXTENT {
+        return Err(ShapeError::TooLarge {
+            shape,
+            parameter: parameter.to_string(),
+            value,
+        });
+    }
+    Ok(())
 }
 
 fn positive(shape: &'static str, parameter: &'static str, value: Real) -> Result<(), ShapeError> {
@@ -83,6 +92,11 @@ fn degenerate(shape: &'static str, reason: impl Into<String>) -> ShapeError {
 }
 
 impl Shape {
+    /// The largest coordinate or length a shape may have \[m\]: the collision queries
+    /// square and multiply them (parry's contact search indexed out of bounds on a height
+    /// field of 1e200 m heights), and 1e100 m leaves room for both, far beyond any scene.
+    pub const MAX_EXTENT: Real = 1e100;
+
     fn solid(kind: &'static str, shape: SharedShape) -> Self {
         Shape {
             shape,
@@ -107,7 +121,12 @@ impl Shape {
     /// The half-space `n . x <= offset` with outward normal `n` (normalised here): the ground
     /// is `half_space(Vec3::y(), 0.0)`.
     pub fn half_space(normal: Vec3, offset: Real) -> Result<Self, ShapeError> {
-        finite("half-space", "normal", normal.as_slice())?;
+        if !normal.iter().all(|c| c.is_finite()) {
+            return Err(ShapeError::NonFinite {
+                shape: "half-space",
+                parameter: "normal".into(),
+            });
+        }
         finite("half-space", "offset", &[offset])?;
         // Scaled by its largest component first, so that neither 1e308 nor 1e-200 components
         // overflow or underflow the norm.
@@ -286,6 +305,11 @@ impl Shape {
             }
             for (j, &h) in row.iter().enumerate() {
                 finite(SHAPE, &format!("heights[{i}][{j}]"), &[h])?;
+                finite(
+                    SHAPE,
+                    &format!("heights[{i}][{j}] * scale.y"),
+                    &[h * scale.y],
+                )?;
                 // parry's array is column-major.
                 data[i + j * rows] = h;
             }
