@@ -19,6 +19,7 @@ from ._errors import (
     DivergenceError,
     ForceError,
     InputError,
+    InternalError,
     MoteError,
     SceneError,
     ShapeError,

@@ -70,6 +70,12 @@ class StabilityWarning(UserWarning):
     taken; ``stability="refuse"`` refuses it instead)."""
 
 
+class InternalError(MoteError, RuntimeError):
+    """A bug in mote or a library it calls stopped a call (a Rust panic, caught at the
+    boundary): the message names the call, ``call`` too; the state is the one before the
+    failing step. Please report it."""
+
+
 class ForceError(MoteError, RuntimeError):
     """A force defined in Rust failed during a step. Attributes: ``step``, ``force``."""
 
@@ -86,4 +92,5 @@ __all__ = [
     "StabilityError",
     "StabilityWarning",
     "ForceError",
+    "InternalError",
 ]

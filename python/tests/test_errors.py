@@ -17,7 +17,7 @@ def two_particles():
 def test_the_tree():
     for cls in [mote.InputError, mote.SceneError, mote.StateError, mote.TimeStepError]:
         assert issubclass(cls, mote.MoteError) and issubclass(cls, ValueError)
-    for cls in [mote.DivergenceError, mote.ConvergenceError, mote.ForceError]:
+    for cls in [mote.DivergenceError, mote.ConvergenceError, mote.ForceError, mote.InternalError]:
         assert issubclass(cls, mote.MoteError) and issubclass(cls, RuntimeError)
     assert issubclass(mote.ShapeError, mote.SceneError)
 

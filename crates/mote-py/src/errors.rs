@@ -19,6 +19,26 @@ fn raise(py: Python<'_>, class: &str, message: String, attributes: &[(&str, Py<P
     build().unwrap_or_else(|e| e)
 }
 
+/// Runs `f`, catching a panic (a bug in mote or a library it calls) as its message.
+pub fn catch_panic<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|payload| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic without a message".into())
+    })
+}
+
+/// `InternalError` for a panic caught in the call `call`: it never leaves mote as pyo3's
+/// `PanicException` (a `BaseException` that `except MoteError` misses).
+pub fn internal(py: Python<'_>, call: &'static str, panic: String) -> PyErr {
+    let message = format!(
+        "{call}: internal error, the state is the one before the failing step (please report it): {panic}"
+    );
+    raise(py, "InternalError", message, &[("call", call.to_value(py))])
+}
+
 /// `InputError` (a bad argument shape, dtype or value before it reaches the engine).
 pub fn input(py: Python<'_>, message: String) -> PyErr {
     raise(py, "InputError", message, &[])

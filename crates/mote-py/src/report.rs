@@ -112,9 +112,13 @@ impl PyProblem {
         self.ensure_truth(py)?;
         let (truth, _) = self.truth.as_ref().expect("computed above");
         let problem = &self.problem;
-        let run = py.detach(|| {
-            report::measure(problem, &|| spec.build(), per_sample.max(1), repeats, truth)
-        });
+        let run = py
+            .detach(|| {
+                errors::catch_panic(|| {
+                    report::measure(problem, &|| spec.build(), per_sample.max(1), repeats, truth)
+                })
+            })
+            .map_err(|panic| errors::internal(py, "Problem.measure", panic))?;
         let d = PyDict::new(py);
         d.set_item("problem", run.problem)?;
         d.set_item("integrator", run.integrator)?;

@@ -378,9 +378,10 @@ impl PySimulation {
                 let started = std::time::Instant::now();
                 let mut chunk = StepStats::default();
                 while done + chunk.steps < steps && started.elapsed() < SIGNAL_INTERVAL {
-                    match sim.step(dt) {
-                        Ok(stats) => chunk += stats,
-                        Err(e) => return (chunk, Err(e)),
+                    match errors::catch_panic(|| sim.step(dt)) {
+                        Ok(Ok(stats)) => chunk += stats,
+                        Ok(Err(e)) => return (chunk, Err(Ok(e))),
+                        Err(panic) => return (chunk, Err(Err(panic))),
                     }
                 }
                 (chunk, Ok(()))
@@ -390,7 +391,10 @@ impl PySimulation {
                 total += chunk;
             }
             self.warn(py)?;
-            result.map_err(|e| errors::step(py, e))?;
+            result.map_err(|e| match e {
+                Ok(e) => errors::step(py, e),
+                Err(panic) => errors::internal(py, "Simulation.advance", panic),
+            })?;
             if done >= steps {
                 return Ok(PyStepStats { inner: total });
             }
@@ -415,16 +419,19 @@ impl PySimulation {
         let mut interrupt = None;
         let result = py.detach(|| {
             let mut checked = std::time::Instant::now();
-            sim.run_while(duration, dt, record_every, || {
-                if checked.elapsed() < SIGNAL_INTERVAL {
-                    return true;
-                }
-                checked = std::time::Instant::now();
-                interrupt = Python::attach(|py| py.check_signals().err());
-                interrupt.is_none()
+            errors::catch_panic(|| {
+                sim.run_while(duration, dt, record_every, || {
+                    if checked.elapsed() < SIGNAL_INTERVAL {
+                        return true;
+                    }
+                    checked = std::time::Instant::now();
+                    interrupt = Python::attach(|py| py.check_signals().err());
+                    interrupt.is_none()
+                })
             })
         });
         self.warn(py)?;
+        let result = result.map_err(|panic| errors::internal(py, "Simulation.run", panic))?;
         let (trajectory, error) = match result {
             Ok(trajectory) => (trajectory, interrupt),
             Err(failed) => (failed.trajectory, Some(errors::step(py, failed.error))),
