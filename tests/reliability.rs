@@ -400,3 +400,25 @@ fn shapes_beyond_the_largest_extent_are_refused() {
     // A normal is a direction: its size does not matter (see below).
     assert!(Shape::half_space(Vec3::y() * 1e300, 0.0).is_ok());
 }
+
+/// A falling particle of 1e-200 kg: backward Euler from rest moves it by exactly the free
+/// fall of one step, `v' = g dt` (to rounding), as for any mass; the residual's norm
+/// underflowed (its square is 1e-400) and the step "converged" without moving.
+#[test]
+fn a_tiny_mass_falls_like_any_other() {
+    for mass in [1.0, 1e-200, 1e-300] {
+        let mut scene = Scene::new();
+        scene.set_gravity(Vec3::new(0.0, -9.8, 0.0)).unwrap();
+        scene
+            .add_particle(Particle::new(Vec3::zeros()).with_mass(mass))
+            .unwrap();
+        let mut sim = Simulation::new(scene, BackwardEuler::default());
+        sim.step(0.1).unwrap();
+        let v = sim.state().velocities()[0];
+        // Gravity is linear: one Newton step is exact to a few ulps of 0.98 m/s.
+        assert!(
+            (v.y + 0.98).abs() <= 8.0 * Real::EPSILON,
+            "m = {mass:e}: v = {v:?}"
+        );
+    }
+}

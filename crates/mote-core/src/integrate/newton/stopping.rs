@@ -74,7 +74,7 @@ impl NewtonSolver {
         self.blocks
             .free_particles
             .iter()
-            .map(|&i| self.residual(p, i).norm() / p.scene.masses()[i])
+            .map(|&i| (self.residual(p, i) / p.scene.masses()[i]).norm())
             .fold(0.0, Real::max)
     }
 
@@ -83,7 +83,9 @@ impl NewtonSolver {
     pub(super) fn converged(&self, p: &StepProblem<'_>, threshold: Real) -> bool {
         self.blocks.free_particles.iter().all(|&i| {
             let m = p.scene.masses()[i];
-            self.residual(p, i).norm() <= threshold * m + ROUNDOFF_ULPS * EPS * self.scale[i]
+            // Divided by the mass before the norm, which for a mass of 1e-200 kg would
+            // underflow the square of the residual.
+            (self.residual(p, i) / m).norm() <= threshold + ROUNDOFF_ULPS * EPS * self.scale[i] / m
         })
     }
 
