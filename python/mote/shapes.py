@@ -7,6 +7,8 @@ from __future__ import annotations
 import os
 from typing import Any, Sequence, Tuple
 
+import numpy as np
+
 from . import _mote
 
 __all__ = [
@@ -35,7 +37,9 @@ class Shape:
     _kind: str = ""
 
     def _init(self, kind: str, params: dict) -> None:
-        self._params = dict(params)
+        # Copies, read-only: changing the caller's arrays later changes neither this shape
+        # nor what it pickles as.
+        self._params = {name: _frozen(value) for name, value in params.items()}
         self._handle = _mote._make_shape(kind, self._params)
         self._built_as = kind
 
@@ -55,6 +59,23 @@ class Shape:
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={_short(v)}" for k, v in self._params.items())
         return f"mote.{type(self).__name__}({args})"
+
+
+def _frozen(value: Any) -> Any:
+    """A read-only copy of an argument: numbers and shapes as they are, sequences of numbers
+    as numpy arrays, the parts of a compound as tuples of those."""
+    if isinstance(value, (Shape, str, int, float, bool)) or value is None:
+        return value
+    if isinstance(value, list) and value and isinstance(value[0], (tuple, list)) and any(isinstance(p, Shape) for p in value[0]):
+        return [tuple(_frozen(v) for v in part) for part in value]
+    try:
+        array = np.array(value, copy=True)
+    except (TypeError, ValueError):
+        return value  # not array-like: the constructor will say what is wrong
+    if array.dtype == object:
+        return value
+    array.setflags(write=False)
+    return array
 
 
 def _short(value: Any) -> str:
@@ -120,7 +141,9 @@ class TriMesh(Shape):
     @classmethod
     def from_obj(cls, path: "str | os.PathLike[str]") -> "TriMesh":
         """A mesh read from a Wavefront OBJ file (``v`` and ``f`` lines)."""
-        return _rebuild(cls, "obj", {"path": os.fspath(path)})  # type: ignore[return-value]
+        vertices, triangles = _mote._read_obj(os.fspath(path))
+        # Pickles as its geometry, not its path: a resumed run does not depend on the file.
+        return cls(vertices, triangles)
 
 
 class HeightField(Shape):

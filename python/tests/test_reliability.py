@@ -136,3 +136,39 @@ def test_shapes_too_large_to_query_are_refused():
     with pytest.raises(mote.ShapeError, match="largest extent"):
         mote.Capsule((1e300, 0, 0), (-1e300, 0, 0), 0.3)
     mote.Sphere(1e100)  # the largest extent is accepted
+
+
+def test_shapes_copy_their_arguments_and_pickle_their_geometry(tmp_path):
+    import pickle
+
+    cube = [[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)]
+    points = [list(p) for p in cube]
+    hull = mote.ConvexHull(points)
+    normal = [0.0, 1.0, 0.0]
+    plane = mote.HalfSpace(normal, 0.0)
+    points[0][0] = 100.0  # the caller's list changes after the shapes were made
+    normal.append(5.0)
+    assert pickle.loads(pickle.dumps(hull))._params["points"][0][0] == 0.0
+    assert pickle.loads(pickle.dumps(plane))._params["normal"].shape == (3,)
+    with pytest.raises(ValueError):
+        hull._params["points"][0, 0] = 1.0  # read-only
+
+    obj = tmp_path / "tetra.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    mesh = mote.TriMesh.from_obj(obj)
+
+    def drop(shape):
+        scene = mote.Scene(gravity=(0.0, -9.8, 0.0))
+        scene.add_particles([[0.2, 1.5, 0.2]])
+        if shape is not None:
+            scene.add_collider(shape)
+        sim = mote.Simulation(scene, "symplectic_euler")
+        sim.advance(1e-3, 700)
+        return sim.positions
+
+    before = drop(mesh)
+    restored = pickle.dumps(mesh)
+    obj.unlink()  # the resumed run does not need the file
+    np.testing.assert_array_equal(drop(pickle.loads(restored)), before)
+    assert before[0, 0] > 0.2  # it hit the slanted face and moved along it
+    assert not np.allclose(before, drop(None))

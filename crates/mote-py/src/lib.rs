@@ -34,6 +34,7 @@ fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<integrators::PyLinearSolver>()?;
     m.add_function(wrap_pyfunction!(integrators::integrators, m)?)?;
     m.add_function(wrap_pyfunction!(shapes::_make_shape, m)?)?;
+    m.add_function(wrap_pyfunction!(shapes::_read_obj, m)?)?;
     m.add_function(wrap_pyfunction!(scene::_scene_from_ops, m)?)?;
     m.add_function(wrap_pyfunction!(simulation::_simulation_from, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -3,6 +3,7 @@
 //! (`HalfSpace`, `Sphere`, ...) hold it as `_handle`.
 
 use mote_core::{Material, Real, Response, Shape, Vec3};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
@@ -57,6 +58,22 @@ fn real(params: &Bound<'_, PyDict>, name: &str) -> PyResult<Real> {
 
 fn vec3(params: &Bound<'_, PyDict>, name: &str) -> PyResult<Vec3> {
     convert::vector(&item(params, name)?, name)
+}
+
+/// The vertices (N, 3) and triangles (M, 3) of an OBJ file.
+#[pyfunction]
+pub fn _read_obj<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let (vertices, triangles) = Shape::read_obj(path).map_err(|e| errors::shape(py, e))?;
+    let (n, m) = (vertices.len(), triangles.len());
+    let flat: Vec<Real> = vertices.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+    let tris: Vec<i64> = triangles.iter().flatten().map(|&i| i as i64).collect();
+    Ok((
+        PyArray1::from_vec(py, flat).reshape([n, 3])?.into_any(),
+        PyArray1::from_vec(py, tris).reshape([m, 3])?.into_any(),
+    ))
 }
 
 /// Builds a shape of `kind` from `params` (the shape class's constructor arguments).

@@ -266,14 +266,20 @@ impl Shape {
     /// A triangle mesh read from a Wavefront OBJ file (its `v` and `f` lines; polygons are
     /// fanned into triangles, every object and group goes into one mesh).
     pub fn trimesh_from_obj(path: impl AsRef<Path>) -> Result<Self, ShapeError> {
+        let (vertices, triangles) = Shape::read_obj(path)?;
+        Shape::trimesh(&vertices, &triangles)
+    }
+
+    /// The vertices \[m\] and triangles (fanned polygons) of a Wavefront OBJ file, as
+    /// [`Shape::trimesh_from_obj`] reads them.
+    pub fn read_obj(path: impl AsRef<Path>) -> Result<(Vec<Vec3>, Vec<[usize; 3]>), ShapeError> {
         let path = path.as_ref();
         let fail = |reason: String| ShapeError::Obj {
             path: path.display().to_string(),
             reason,
         };
         let text = std::fs::read_to_string(path).map_err(|e| fail(e.to_string()))?;
-        let (vertices, triangles) = parse_obj(&text).map_err(fail)?;
-        Shape::trimesh(&vertices, &triangles)
+        parse_obj(&text).map_err(fail)
     }
 
     /// A height field over the collider's `x`-`z` plane: `heights[i][j]` (row `i` along `z`,
