@@ -9,7 +9,7 @@ mod common;
 use common::{Oscillator, integrator};
 #[cfg(feature = "implicit")]
 use mote::{BackwardEuler, ImplicitMidpoint, LinearSolver, NewtonOptions};
-use mote::{Particle, Scene, Simulation, StepStats, Vec3, problems};
+use mote::{Particle, Scene, Simulation, Spring, StepStats, Vec3, problems};
 
 fn first_two_steps(scene: Scene, name: &str) -> (StepStats, StepStats) {
     let mut sim = Simulation::with_boxed(scene, integrator(name));
@@ -167,4 +167,42 @@ fn collision_queries_only_with_colliders() {
         let (b, _) = first_two_steps(with_floor, name);
         assert_eq!((b.time_of_impact_queries, b.contacts), (free, 0), "{name}");
     }
+}
+
+/// Where the symbolic factorisation shows a dense fill (3000 particles joined by 9000 random
+/// springs: a factor of about 4e7 entries, 400 times the matrix's), Cholesky is not made and
+/// conjugate gradients solve instead: no factorisation, and the step still converges.
+#[cfg(feature = "implicit")]
+#[test]
+fn a_dense_fill_is_solved_by_conjugate_gradients() {
+    let n = 3000;
+    let mut seed: u64 = 12345;
+    let mut next = move || {
+        // A 64-bit linear congruential generator (Knuth's MMIX constants).
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        seed >> 11
+    };
+    let mut scene = Scene::new();
+    scene.set_gravity(problems::GRAVITY).unwrap();
+    scene
+        .add_particles((0..n).map(|_| {
+            let mut c = || (next() % 1000) as f64 / 1000.0;
+            Particle::new(Vec3::new(c(), c(), c())).with_mass(1e-3)
+        }))
+        .unwrap();
+    scene
+        .add_springs((0..3 * n).map(|_| {
+            let a = (next() % n as u64) as usize;
+            let b = (a + 1 + (next() % (n as u64 - 1)) as usize) % n;
+            Spring::new(a, b, 10.0).with_rest_length(0.5)
+        }))
+        .unwrap();
+    let stats = Simulation::new(scene, BackwardEuler::default())
+        .step(1.0 / 60.0)
+        .unwrap();
+    assert!(stats.converged);
+    assert_eq!(stats.factorizations, 0);
+    assert!(stats.linear_iterations > 0);
 }

@@ -163,9 +163,20 @@ impl std::fmt::Debug for Cholesky {
     }
 }
 
+/// A factor with more than this many times the entries of the matrix (and more than
+/// [`FILL_FLOOR`]) is not made: the fill is dense. A cloth's factor has about 5 times its
+/// matrix's entries (cloth-100: 6.5e6 against 1.2e6); 1e4 coincident particles joined by
+/// random springs would have a dense one, 4.5e8 entries (3.6 GB), refactorised in about 100 s
+/// per step, where conjugate gradients take 0.4 s.
+pub(crate) const MAX_FILL: usize = 64;
+/// Factors below this many entries (80 MB) are made whatever their fill.
+pub(crate) const FILL_FLOOR: usize = 10_000_000;
+
 impl Cholesky {
-    /// The pattern and symbolic factorisation for `m`'s block structure.
-    pub fn new(m: &BlockMatrix) -> Self {
+    /// The pattern and symbolic factorisation for `m`'s block structure, or the number of
+    /// entries the factor would have if that is more than [`MAX_FILL`] times the matrix's
+    /// (and more than [`FILL_FLOOR`]).
+    pub fn new(m: &BlockMatrix) -> Result<Self, usize> {
         let nb = m.block_count();
         let n = 3 * nb;
         // Off-diagonal blocks of each block column, sorted by block row.
@@ -198,12 +209,16 @@ impl Cholesky {
             Default::default(),
         )
         .expect("symbolic Cholesky of a valid pattern");
-        let factor = vec![0.0; symbolic.len_val()];
+        let entries = symbolic.len_val();
+        if entries > FILL_FLOOR && entries > MAX_FILL * row_idx.len() {
+            return Err(entries);
+        }
+        let factor = vec![0.0; entries];
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<Real>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<Real>(1, Par::Seq),
         ]);
-        Cholesky {
+        Ok(Cholesky {
             n,
             values: vec![0.0; row_idx.len()],
             col_ptr,
@@ -212,7 +227,7 @@ impl Cholesky {
             symbolic,
             factor,
             mem: MemBuffer::new(req),
-        }
+        })
     }
 
     /// Copies `m`'s blocks into the pattern and factorises. `Err` if `m` is not numerically

@@ -13,6 +13,10 @@ use crate::stats::StepStats;
 
 use super::{Hessian, LinearSolver, NewtonSolver, StepProblem};
 
+/// The conjugate gradients taking over from a Cholesky factor whose fill is dense (see
+/// [`LinearSolver::Cholesky`]): relative tolerance and iteration cap.
+const DENSE_FILL_CG: (Real, usize) = (1e-8, 1000);
+
 impl NewtonSolver {
     /// Assembles the full matrix `H` at the current iterate and factorises it, or, where it
     /// is not positive definite (or [`Hessian::Projected`] asks), the projected one; leaves
@@ -179,12 +183,13 @@ impl NewtonSolver {
             stats.solve_time += started.elapsed();
             true
         } else if let Some(cg) = &mut self.cg {
-            let LinearSolver::ConjugateGradient {
-                tolerance,
-                max_iterations,
-            } = self.options.linear_solver
-            else {
-                unreachable!("a CG workspace exists only for the CG solver")
+            let (tolerance, max_iterations) = match self.options.linear_solver {
+                LinearSolver::ConjugateGradient {
+                    tolerance,
+                    max_iterations,
+                } => (tolerance, max_iterations),
+                // Cholesky asked for, but its fill is dense.
+                LinearSolver::Cholesky => DENSE_FILL_CG,
             };
             let started = Instant::now();
             let result = cg.solve_in_place(matrix, &mut self.rhs, tolerance, max_iterations);

@@ -148,7 +148,11 @@ impl NewtonSolver {
         let direct = !blocks.is_block_diagonal();
         let (cholesky, cg) = match options.linear_solver {
             _ if !direct => (None, None),
-            LinearSolver::Cholesky => (Some(Cholesky::new(&blocks)), None),
+            // A dense fill makes conjugate gradients the better tool (see `linsolve::MAX_FILL`).
+            LinearSolver::Cholesky => match Cholesky::new(&blocks) {
+                Ok(cholesky) => (Some(cholesky), None),
+                Err(_) => (None, Some(ConjugateGradient::new(&blocks))),
+            },
             LinearSolver::ConjugateGradient { .. } => (None, Some(ConjugateGradient::new(&blocks))),
         };
         let has_dampers = scene.has_dampers();

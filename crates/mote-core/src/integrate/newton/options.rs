@@ -23,7 +23,11 @@ pub enum Hessian {
 /// The linear solver for Newton's correction.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum LinearSolver {
-    /// faer's sparse Cholesky (`LL^T`), symbolic factorisation reused across steps.
+    /// faer's sparse Cholesky (`LL^T`), symbolic factorisation reused across steps. Where
+    /// the symbolic factorisation shows a dense fill (more than 64 times the matrix's entries
+    /// and more than 1e7: coincident particles joined by random springs), conjugate
+    /// gradients (relative tolerance 1e-8, at most 1000 iterations) solve instead, and
+    /// [`crate::StepStats::factorizations`] stays 0.
     #[default]
     Cholesky,
     /// faer's conjugate gradients with a 3x3 block-Jacobi preconditioner.
