@@ -172,3 +172,40 @@ def test_shapes_copy_their_arguments_and_pickle_their_geometry(tmp_path):
     np.testing.assert_array_equal(drop(pickle.loads(restored)), before)
     assert before[0, 0] > 0.2  # it hit the slanted face and moved along it
     assert not np.allclose(before, drop(None))
+
+
+def test_threads_share_a_simulation():
+    sim = mote.Simulation(problems.cloth(16, 1e3), "symplectic_euler")
+    errors = []
+
+    def stepper():
+        try:
+            sim.advance(1e-5, 20000)
+        except Exception as e:  # pragma: no cover - the failure being tested for
+            errors.append(e)
+
+    thread = threading.Thread(target=stepper)
+    thread.start()
+    seen = []
+    while thread.is_alive():
+        # Each read waits for the step in progress and sees a completed one.
+        seen.append(sim.step_count)
+        assert np.all(np.isfinite(sim.positions))
+    thread.join()
+    assert not errors and sim.step_count == 20000
+    assert seen == sorted(seen)
+
+
+def test_a_force_callback_calling_its_own_simulation_is_refused():
+    scene = problems.cloth(4, 1e3)
+    box = {}
+
+    def force(x, v, t):
+        box["sim"].positions  # would wait for the step that calls this callback
+        return np.zeros_like(x)
+
+    scene.add_force(force)
+    box["sim"] = sim = mote.Simulation(scene, "symplectic_euler")
+    with pytest.raises(mote.InputError, match="its own step"):
+        sim.step(1e-4)
+    assert sim.step_count == 0

@@ -2,6 +2,8 @@
 
 use mote_core::{Energy, Real, Simulation, State, StepStats, Trajectory, Vec3};
 use numpy::{PyArray1, PyArrayMethods};
+use std::sync::{Mutex, MutexGuard, PoisonError, TryLockError};
+
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
@@ -282,9 +284,15 @@ impl PyTrajectory {
 
 /// A scene, its current state and an integrator, stepped together in Rust. The scene is
 /// copied when the simulation is made: later changes to the Scene object do not affect it.
-#[pyclass(name = "Simulation", module = "mote")]
+/// A `Simulation` may be shared by threads: each call waits (without the GIL) for the one
+/// in progress to finish, and sees the state of the last completed step. A call from the
+/// thread that is stepping it (a force callback calling back into its own simulation) would
+/// wait for itself, and is refused with `mote.InputError` instead.
+#[pyclass(name = "Simulation", module = "mote", frozen)]
 pub struct PySimulation {
-    sim: Simulation,
+    sim: Mutex<Simulation>,
+    /// The thread stepping the simulation, while it does.
+    stepping: Mutex<Option<std::thread::ThreadId>>,
     /// "warn", "refuse" or "ignore".
     stability: &'static str,
     energy_guard: Option<Real>,
@@ -346,7 +354,8 @@ impl PySimulation {
         });
         sim.set_energy_guard(energy_guard);
         Ok(PySimulation {
-            sim,
+            sim: Mutex::new(sim),
+            stepping: Mutex::new(None),
             stability,
             energy_guard,
             ops,
@@ -356,7 +365,7 @@ impl PySimulation {
 
     /// Takes one step of `dt` [s] in Rust without the GIL and returns its StepStats. On
     /// error the state is the one before the step.
-    fn step(&mut self, py: Python<'_>, dt: Real) -> PyResult<PyStepStats> {
+    fn step(&self, py: Python<'_>, dt: Real) -> PyResult<PyStepStats> {
         self.advance(py, dt, 1)
     }
 
@@ -366,14 +375,16 @@ impl PySimulation {
     ///
     /// The GIL is taken back about every 50 ms of work to check for signals: Ctrl-C raises
     /// `KeyboardInterrupt` with the state at the last completed step.
-    fn advance(&mut self, py: Python<'_>, dt: Real, steps: u64) -> PyResult<PyStepStats> {
+    fn advance(&self, py: Python<'_>, dt: Real, steps: u64) -> PyResult<PyStepStats> {
         let mut total = StepStats {
             converged: true,
             ..Default::default()
         };
         let mut done = 0;
+        let mut guard = self.lock(py)?;
+        let _stepping = Stepping::new(&self.stepping);
         loop {
-            let sim = &mut self.sim;
+            let sim = &mut *guard;
             let (chunk, result) = py.detach(|| {
                 let started = std::time::Instant::now();
                 let mut chunk = StepStats::default();
@@ -390,7 +401,7 @@ impl PySimulation {
             if chunk.steps > 0 {
                 total += chunk;
             }
-            self.warn(py)?;
+            self.warn(py, &mut guard)?;
             result.map_err(|e| match e {
                 Ok(e) => errors::step(py, e),
                 Err(panic) => errors::internal(py, "Simulation.advance", panic),
@@ -408,14 +419,16 @@ impl PySimulation {
     /// the exception's `trajectory` holds the frames recorded so far.
     #[pyo3(signature = (duration, dt, record_every = 1))]
     fn run(
-        &mut self,
+        &self,
         py: Python<'_>,
         duration: Real,
         dt: Real,
         record_every: u64,
     ) -> PyResult<PyTrajectory> {
-        let n = self.sim.state().particle_count();
-        let sim = &mut self.sim;
+        let mut guard = self.lock(py)?;
+        let _stepping = Stepping::new(&self.stepping);
+        let n = guard.state().particle_count();
+        let sim = &mut *guard;
         let mut interrupt = None;
         let result = py.detach(|| {
             let mut checked = std::time::Instant::now();
@@ -430,7 +443,7 @@ impl PySimulation {
                 })
             })
         });
-        self.warn(py)?;
+        self.warn(py, &mut guard)?;
         let result = result.map_err(|panic| errors::internal(py, "Simulation.run", panic))?;
         let (trajectory, error) = match result {
             Ok(trajectory) => (trajectory, interrupt),
@@ -451,33 +464,34 @@ impl PySimulation {
     /// Current positions (N, 3) [m] (a copy: later steps do not change it).
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        vectors_to_numpy(py, self.sim.state().positions())
+        vectors_to_numpy(py, self.lock(py)?.state().positions())
     }
 
     /// Current velocities (N, 3) [m/s] (a copy).
     #[getter]
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        vectors_to_numpy(py, self.sim.state().velocities())
+        vectors_to_numpy(py, self.lock(py)?.state().velocities())
     }
 
     /// The largest stable step [s] of the integrator for the scene (infinite for implicit
     /// ones); estimated once, from the fastest oscillation of the initial state.
     #[getter]
-    fn stable_dt(&mut self, py: Python<'_>) -> Real {
-        let sim = &mut self.sim;
-        py.detach(|| sim.stable_dt())
+    fn stable_dt(&self, py: Python<'_>) -> PyResult<Real> {
+        let mut sim = self.lock(py)?;
+        let sim = &mut *sim;
+        Ok(py.detach(|| sim.stable_dt()))
     }
 
     /// Current time [s].
     #[getter]
-    fn time(&self) -> Real {
-        self.sim.state().time()
+    fn time(&self, py: Python<'_>) -> PyResult<Real> {
+        Ok(self.lock(py)?.state().time())
     }
 
     /// Steps taken since the initial state.
     #[getter]
-    fn step_count(&self) -> u64 {
-        self.sim.state().step()
+    fn step_count(&self, py: Python<'_>) -> PyResult<u64> {
+        Ok(self.lock(py)?.state().step())
     }
 
     /// The integrator object.
@@ -487,37 +501,40 @@ impl PySimulation {
     }
 
     /// A copy of the current state.
-    fn state(&self) -> PyState {
-        PyState::from_core(self.sim.state())
+    fn state(&self, py: Python<'_>) -> PyResult<PyState> {
+        Ok(PyState::from_core(self.lock(py)?.state()))
     }
 
     /// Replaces the current state (from `state()` or a `mote.State`).
-    fn set_state(&mut self, py: Python<'_>, state: &Bound<'_, PyState>) -> PyResult<()> {
+    fn set_state(&self, py: Python<'_>, state: &Bound<'_, PyState>) -> PyResult<()> {
         let state = state.get().to_core();
-        self.sim.set_state(state).map_err(|e| errors::step(py, e))
+        self.lock(py)?
+            .set_state(state)
+            .map_err(|e| errors::step(py, e))
     }
 
     /// Energy of the current state [J], by kind.
-    fn energy(&self) -> PyEnergy {
-        PyEnergy(self.sim.energy())
+    fn energy(&self, py: Python<'_>) -> PyResult<PyEnergy> {
+        Ok(PyEnergy(self.lock(py)?.energy()))
     }
 
     /// Total linear momentum (3,) [kg m/s].
-    fn momentum<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        convert::vector_to_numpy(py, &self.sim.momentum())
+    fn momentum<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(convert::vector_to_numpy(py, &self.lock(py)?.momentum()))
     }
 
-    fn __repr__(&self) -> String {
-        let s = self.sim.scene();
-        format!(
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let sim = self.lock(py)?;
+        let s = sim.scene();
+        Ok(format!(
             "mote.Simulation({}, {} particles, {} springs, {} colliders, t={} s, step {})",
-            self.sim.integrator().name(),
+            sim.integrator().name(),
             s.particle_count(),
             s.spring_count(),
             s.collider_count(),
-            self.sim.state().time(),
-            self.sim.state().step()
-        )
+            sim.state().time(),
+            sim.state().step()
+        ))
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
@@ -526,7 +543,7 @@ impl PySimulation {
         let args = (
             ops,
             self.integrator.clone_ref(py),
-            self.state(),
+            self.state(py)?,
             self.stability,
             self.energy_guard,
         );
@@ -544,10 +561,50 @@ impl PySimulation {
     }
 }
 
+/// Marks the thread stepping a simulation while it lives.
+struct Stepping<'a>(&'a Mutex<Option<std::thread::ThreadId>>);
+
+impl<'a> Stepping<'a> {
+    fn new(slot: &'a Mutex<Option<std::thread::ThreadId>>) -> Self {
+        *slot.lock().unwrap_or_else(PoisonError::into_inner) = Some(std::thread::current().id());
+        Stepping(slot)
+    }
+}
+
+impl Drop for Stepping<'_> {
+    fn drop(&mut self) {
+        *self.0.lock().unwrap_or_else(PoisonError::into_inner) = None;
+    }
+}
+
 impl PySimulation {
+    /// The simulation, once the call in progress (in another thread) has finished: waits
+    /// without the GIL, so that call's force callbacks can run.
+    fn lock(&self, py: Python<'_>) -> PyResult<MutexGuard<'_, Simulation>> {
+        loop {
+            match self.sim.try_lock() {
+                Ok(guard) => return Ok(guard),
+                // Steps write into a scratch state: a panic in one leaves the state whole.
+                Err(TryLockError::Poisoned(poisoned)) => return Ok(poisoned.into_inner()),
+                Err(TryLockError::WouldBlock) => {
+                    let stepping = *self.stepping.lock().unwrap_or_else(PoisonError::into_inner);
+                    if stepping == Some(std::thread::current().id()) {
+                        return Err(errors::input(
+                            py,
+                            "Simulation: called from a force callback of its own step, which would wait for itself; use the positions, velocities and time the callback is given".into(),
+                        ));
+                    }
+                    let sim = &self.sim;
+                    py.detach(|| drop(sim.lock()));
+                    py.check_signals()?;
+                }
+            }
+        }
+    }
+
     /// The warning Rust's stability check kept (stability = "warn"), as a `StabilityWarning`.
-    fn warn(&mut self, py: Python<'_>) -> PyResult<()> {
-        if let Some(warning) = self.sim.take_warning() {
+    fn warn(&self, py: Python<'_>, sim: &mut Simulation) -> PyResult<()> {
+        if let Some(warning) = sim.take_warning() {
             let category = py.import("mote._errors")?.getattr("StabilityWarning")?;
             let message = std::ffi::CString::new(warning.to_string()).expect("no NUL");
             PyErr::warn(py, &category, &message, 1)?;
@@ -568,7 +625,7 @@ pub fn _simulation_from(
     energy_guard: Option<Real>,
 ) -> PyResult<PySimulation> {
     let scene = crate::scene::_scene_from_ops(py, ops)?;
-    let mut sim = PySimulation::new(
+    let sim = PySimulation::new(
         py,
         scene.bind(py),
         Some(integrator),
