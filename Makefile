@@ -1,5 +1,5 @@
 # The project's commands. `make test` is what CI runs (.ci/run); the README lists both.
-.PHONY: demo test rust-test lean-test python-test bench
+.PHONY: demo test rust-test lean-test python-test bench fuzz
 
 PYTHON ?= python3
 
@@ -29,3 +29,8 @@ python-test:
 
 bench:
 	cargo bench --bench cloth --bench collisions
+
+# The long property-test campaign: 1e5 random cases per property (tests/properties.rs runs 64
+# of each in `make test`).
+fuzz:
+	MOTE_FUZZ_CASES=100000 cargo test --release --test properties
