@@ -30,7 +30,9 @@ python-test:
 bench:
 	cargo bench --bench cloth --bench collisions
 
-# The long property-test campaign: 1e5 random cases per property (tests/properties.rs runs 64
-# of each in `make test`).
+# The long property-test campaign: 1e5 random cases per property (`make test` runs 64 of each
+# in tests/properties.rs and 30 call sequences in python/tests/test_properties.py).
 fuzz:
 	MOTE_FUZZ_CASES=100000 cargo test --release --test properties
+	$(PYTHON) -m pip install --quiet ".[test]"
+	cd python/tests && MOTE_FUZZ_CASES=100000 $(PYTHON) -m pytest -q test_properties.py
