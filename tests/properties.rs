@@ -6,15 +6,28 @@
 
 #![cfg(all(feature = "collision", feature = "implicit"))]
 
+use mote::collision::SKIN;
 use mote::integrate::INTEGRATORS;
-use mote::{Collider, Particle, Real, Scene, Shape, Simulation, Spring, StabilityCheck, Vec3};
+use mote::{
+    Collider, Particle, Real, Scene, Shape, Simulation, Spring, StabilityCheck, State, Vec3,
+};
 use proptest::prelude::*;
+use proptest::test_runner::FileFailurePersistence;
 
-fn cases() -> u32 {
-    std::env::var("MOTE_FUZZ_CASES")
+/// `MOTE_FUZZ_CASES` cases (64 by default), failures kept in `properties.proptest-regressions`
+/// beside this file and re-run first.
+fn config() -> ProptestConfig {
+    let cases = std::env::var("MOTE_FUZZ_CASES")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(64)
+        .unwrap_or(64);
+    ProptestConfig {
+        cases,
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
+            "proptest-regressions",
+        ))),
+        ..ProptestConfig::default()
+    }
 }
 
 fn vec3(range: Real) -> impl Strategy<Value = Vec3> {
@@ -26,11 +39,24 @@ fn log_uniform(lo: Real, hi: Real) -> impl Strategy<Value = Real> {
     (lo..hi).prop_map(|e| (10.0 as Real).powf(e))
 }
 
+/// A collider: shape kind, size \[m\], position \[m\], velocity \[m/s\], angular velocity \[1/s\].
+type ColliderCase = (u8, Real, Vec3, Vec3, Vec3);
+
+fn collider() -> impl Strategy<Value = ColliderCase> {
+    (
+        0u8..5,
+        log_uniform(-2.0, 1.0),
+        vec3(2.0),
+        vec3(3.0),
+        vec3(3.0),
+    )
+}
+
 #[derive(Debug, Clone)]
 struct Case {
     particles: Vec<(Vec3, Vec3, Real, bool, Real)>,
     springs: Vec<(usize, usize, Real, Real)>,
-    collider: Option<(u8, Real, Vec3, Vec3, Vec3)>,
+    collider: Option<ColliderCase>,
     gravity: bool,
     integrator: usize,
     dt: Real,
@@ -51,13 +77,7 @@ fn case() -> impl Strategy<Value = Case> {
             (0usize..10, 0usize..10, log_uniform(0.0, 9.0), 0.0..1.0),
             0..20,
         ),
-        proptest::option::of((
-            0u8..5,
-            log_uniform(-2.0, 1.0),
-            vec3(2.0),
-            vec3(3.0),
-            vec3(3.0),
-        )),
+        proptest::option::of(collider()),
         any::<bool>(),
         0..INTEGRATORS.len(),
         log_uniform(-9.0, 1.0),
@@ -121,7 +141,7 @@ fn scene(case: &Case) -> Option<Scene> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     /// A step never panics; it either succeeds with a finite state, or fails typed with the
     /// state as it was.
@@ -147,7 +167,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     /// A free spring network (no gravity, pins, colliders or drag; dampers allowed) has only
     /// internal forces, equal and opposite, so every explicit step conserves its momentum to
@@ -200,6 +220,160 @@ proptest! {
             let scale = momenta + 4.0 * case.dt * 2.0 * (f0 + f1);
             let drift = (sim.momentum() - p0).norm();
             prop_assert!(drift <= 64.0 * Real::EPSILON * scale, "drift {drift:e}, scale {scale:e}");
+        }
+    }
+}
+
+/// Whether two states hold the same time, step count, positions and velocities, bit for bit.
+fn same(a: &State, b: &State) -> bool {
+    let bits = |x: &[Vec3]| {
+        x.iter()
+            .flat_map(|p| p.iter().map(|c| c.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    a.time().to_bits() == b.time().to_bits()
+        && a.step() == b.step()
+        && bits(a.positions()) == bits(b.positions())
+        && bits(a.velocities()) == bits(b.velocities())
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// A refused step leaves no trace: a run that meets refusals (the case's own step, a step
+    /// of 10 s, a NaN step) and then takes good steps ends, bit for bit, where a run of the
+    /// good steps alone ends.
+    #[test]
+    fn a_refused_step_leaves_no_trace(case in case()) {
+        let (Some(tried), Some(good)) = (scene(&case), scene(&case)) else { return Ok(()) };
+        let integrator = INTEGRATORS[case.integrator].make;
+        let mut tried = Simulation::with_boxed(tried, integrator());
+        let mut good = Simulation::with_boxed(good, integrator());
+        tried.set_stability_check(StabilityCheck::Ignore);
+        good.set_stability_check(StabilityCheck::Ignore);
+        let small = 1e-4;
+        let steps = [case.dt, 10.0, Real::NAN, small, case.dt, small];
+        for dt in steps.into_iter().cycle().take(2 * case.steps + 2) {
+            let before = tried.state().clone();
+            match tried.step(dt) {
+                Ok(_) => {
+                    let again = good.step(dt);
+                    prop_assert!(again.is_ok(), "the good run refused dt = {dt:e}: {again:?}");
+                    prop_assert!(same(tried.state(), good.state()), "after dt = {dt:e}");
+                }
+                Err(e) => prop_assert!(same(tried.state(), &before), "{e}"),
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// Backward Euler does not gain energy on an undamped scene (springs, gravity, pins at
+    /// rest; no colliders, dampers or drag). With `M (v1 - v0) = -h grad U(x1) + r` (`r` the
+    /// residual the Newton solve leaves, measured here) and `x1 - x0 = h v1`,
+    ///
+    /// `E1 - E0 = U1 - U0 - grad U(x1) . (x1 - x0) - |v1 - v0|^2_M / 2 + v1 . r`,
+    ///
+    /// and `U1 - U0 - grad U(x1) . (x1 - x0) <= 0` when `U` is convex along the step. A
+    /// spring's energy is not convex under compression, but it equals the convex
+    /// `k/(2l) max(|d| - l, 0)^2` wherever it is stretched, which is all the inequality needs
+    /// at `x1`. So wherever every spring ends the step stretched,
+    /// `E1 - E0 <= v1 . r - |v1 - v0|^2_M / 2`, to round-off: 64 eps of the energies and of
+    /// the work terms `|f| (|x0| + |x1|)` (each total sums at most ~30 terms, each rounded).
+    #[test]
+    fn backward_euler_does_not_gain_energy(case in case()) {
+        let case = Case {
+            particles: case
+                .particles
+                .iter()
+                .map(|&(x, v, m, pinned, r)| (x, if pinned { Vec3::zeros() } else { v }, m, pinned, r))
+                .collect(),
+            springs: case.springs.iter().map(|&(a, b, k, _)| (a, b, k, 0.0)).collect(),
+            collider: None,
+            ..case
+        };
+        let Some(scene) = scene(&case) else { return Ok(()) };
+        let integrator = INTEGRATORS.iter().find(|i| i.name == "backward_euler").unwrap();
+        let masses = scene.masses().to_vec();
+        let free: Vec<bool> = (0..masses.len()).map(|i| !scene.is_pinned(i)).collect();
+        let gravity = scene.gravity();
+        let links: Vec<(usize, usize, Real, Real)> = scene
+            .springs()
+            .map(|s| (s.a, s.b, s.stiffness, s.rest_length.unwrap_or(0.3)))
+            .collect();
+        let forces = |x: &[Vec3]| -> Vec<Vec3> {
+            let mut f: Vec<Vec3> = masses.iter().map(|m| gravity * *m).collect();
+            for &(a, b, k, l) in &links {
+                let d = x[a] - x[b];
+                let fa = d * (-k * (d.norm() / l - 1.0) / d.norm());
+                f[a] += fa;
+                f[b] -= fa;
+            }
+            f
+        };
+        let mut sim = Simulation::with_boxed(scene, (integrator.make)());
+        sim.set_stability_check(StabilityCheck::Ignore);
+        for _ in 0..case.steps {
+            let (e0, x0, v0) = (sim.energy(), sim.state().positions().to_vec(), sim.state().velocities().to_vec());
+            if sim.step(case.dt).is_err() {
+                break;
+            }
+            let e1 = sim.energy();
+            let (x1, v1) = (sim.state().positions(), sim.state().velocities());
+            if links.iter().any(|&(a, b, _, l)| (x1[a] - x1[b]).norm() < l) {
+                continue;
+            }
+            let f1 = forces(x1);
+            let (mut gain_bound, mut work) = (0.0, 0.0);
+            for i in (0..masses.len()).filter(|&i| free[i]) {
+                let dv = v1[i] - v0[i];
+                let r = dv * masses[i] - f1[i] * case.dt;
+                gain_bound += v1[i].dot(&r) - 0.5 * masses[i] * dv.norm_squared();
+                work += f1[i].norm() * (x0[i].norm() + x1[i].norm());
+            }
+            let scale = e0.scale() + e1.scale() + work;
+            let gain = e1.total() - e0.total();
+            prop_assert!(
+                gain <= gain_bound + 64.0 * Real::EPSILON * scale,
+                "gain {gain:e} J, bound {gain_bound:e} J, scale {scale:e} J"
+            );
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// A particle that starts outside the collider never ends a step inside it by more than
+    /// the skin the pass keeps (to the rounding of the collider's pose and the particle's
+    /// position: 64 eps of their sizes).
+    #[test]
+    fn colliders_are_not_penetrated(case in case(), collider in collider()) {
+        let case = Case { collider: Some(collider), ..case };
+        let Some(scene) = scene(&case) else { return Ok(()) };
+        let collider = scene.colliders()[0].clone();
+        let mut sim = Simulation::with_boxed(scene, (INTEGRATORS[case.integrator].make)());
+        sim.set_stability_check(StabilityCheck::Ignore);
+        let depth = |sim: &Simulation, i: usize| {
+            let (x, t) = (sim.state().positions()[i], sim.state().time());
+            sim.scene().radius(i) - collider.signed_distance(&x, t)
+        };
+        let outside: Vec<usize> = (0..sim.state().particle_count())
+            .filter(|&i| !sim.scene().is_pinned(i) && depth(&sim, i) < 0.0)
+            .collect();
+        for _ in 0..case.steps {
+            if sim.step(case.dt).is_err() {
+                break;
+            }
+            let t = sim.state().time();
+            for &i in &outside {
+                let x = sim.state().positions()[i];
+                let rounding = 64.0 * Real::EPSILON * (x.norm() + collider.position_at(t).norm());
+                let d = depth(&sim, i);
+                prop_assert!(d <= SKIN + rounding, "particle {i} at {x:?} is {d:e} m deep at t = {t}");
+            }
         }
     }
 }
