@@ -180,11 +180,14 @@ impl CollisionPass {
                 inside: true,
             });
         }
-        let (s, local_normal, inside) = if r == 0.0 {
+        let found = if r == 0.0 {
             let solid = interior == Interior::Solid;
-            let hit = shape.cast_local_ray_and_get_normal(&Ray::new(p0, d), 1.0, solid)?;
-            let inside = solid && hit.time_of_impact == 0.0;
-            (hit.time_of_impact, hit.normal, inside)
+            shape
+                .cast_local_ray_and_get_normal(&Ray::new(p0, d), 1.0, solid)
+                .map(|hit| {
+                    let inside = solid && hit.time_of_impact == 0.0;
+                    (hit.time_of_impact, hit.normal, inside)
+                })
         } else {
             let options = ShapeCastOptions {
                 max_time_of_impact: 1.0,
@@ -193,7 +196,7 @@ impl CollisionPass {
                 compute_impact_geometry_on_penetration: true,
             };
             let ball = Ball::new(r);
-            let hit = query::cast_shapes(
+            query::cast_shapes(
                 &Pose::IDENTITY,
                 Vector::ZERO,
                 shape,
@@ -202,18 +205,43 @@ impl CollisionPass {
                 &ball,
                 options,
             )
-            .ok()??;
-            let inside = hit.time_of_impact == 0.0;
-            (hit.time_of_impact, hit.normal1, inside)
+            .ok()
+            .flatten()
+            .map(|hit| (hit.time_of_impact, hit.normal1, hit.time_of_impact == 0.0))
+        };
+        let (s, local_normal, inside) = match found {
+            Some(hit) => hit,
+            None => {
+                // parry's casts converge to a tolerance (about 1e-8 of the motion for a ball
+                // against a box) and miss a motion that ends that close to the surface or
+                // that little inside: it touches at the end.
+                let end = p0 + d;
+                let (distance, normal) = collider.shape.local_signed_distance_and_normal(end);
+                if distance >= r {
+                    return None;
+                }
+                (1.0, normal.unwrap_or(-d / d.length()), false)
+            }
         };
         let t = ta + s * (tb - ta);
         let pose = fixed.unwrap_or_else(|| collider.pose_at(t));
-        let mut normal = nalgebra(pose.rotation * local_normal);
+        let mut local_normal = local_normal;
         // An open surface or a height field seen from either side: the normal faces the particle.
-        if interior != Interior::Solid && normal.dot(&nalgebra(pose.rotation * d)) > 0.0 {
-            normal = -normal;
+        if interior != Interior::Solid && local_normal.dot(d) > 0.0 {
+            local_normal = -local_normal;
         }
-        let point = nalgebra(pose.transform_point(p0 + d * s));
+        let mut local = p0 + d * s;
+        if !inside {
+            // parry's casts converge to a tolerance (a ball against a box stops up to ~1e-8
+            // of the motion inside): move the contact out along the normal to where the
+            // particle just touches.
+            let gap = collider.shape.local_signed_distance(local) - r;
+            if gap < 0.0 {
+                local -= local_normal * gap;
+            }
+        }
+        let normal = nalgebra(pose.rotation * local_normal);
+        let point = nalgebra(pose.transform_point(local));
         Some(Hit {
             collider: c,
             s,

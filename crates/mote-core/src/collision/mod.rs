@@ -228,15 +228,8 @@ impl Collider {
     /// assert!((ball.signed_distance(&Vec3::new(0.0, 2.5, 0.0), 0.0) + 0.5).abs() < 1e-12);
     /// ```
     pub fn signed_distance(&self, x: &Vec3, t: Real) -> Real {
-        let shape = &*self.shape.shape;
         let p = self.pose_at(t).inverse_transform_point(glam(x));
-        let distance = (shape.project_local_point(p, false).point - p).length();
-        let inside = match self.shape.interior {
-            shape::Interior::Solid => shape.project_local_point(p, true).is_inside,
-            shape::Interior::TwoSided => false,
-            shape::Interior::BelowHeightField => shape::below_height_field(shape, p),
-        };
-        if inside { -distance } else { distance }
+        self.shape.local_signed_distance(p)
     }
 
     /// The pose of the parry shape at time `t`.

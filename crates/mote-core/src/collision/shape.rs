@@ -487,6 +487,33 @@ fn parse_obj(text: &str) -> Result<(Vec<Vec3>, Vec<[usize; 3]>), String> {
     Ok((vertices, triangles))
 }
 
+impl Shape {
+    /// The distance from `p` (in the parry shape's own frame) to the surface, negative inside
+    /// a solid or below a height field (an open mesh has no inside).
+    pub(crate) fn local_signed_distance(&self, p: Vector) -> Real {
+        self.local_signed_distance_and_normal(p).0
+    }
+
+    /// [`Shape::local_signed_distance`] and the unit normal at the nearest surface point
+    /// pointing out of the solid (for an open mesh, towards `p`); `None` on the surface.
+    pub(crate) fn local_signed_distance_and_normal(&self, p: Vector) -> (Real, Option<Vector>) {
+        let shape = &*self.shape;
+        let offset = p - shape.project_local_point(p, false).point;
+        let distance = offset.length();
+        let inside = match self.interior {
+            Interior::Solid => shape.project_local_point(p, true).is_inside,
+            Interior::TwoSided => false,
+            Interior::BelowHeightField => below_height_field(shape, p),
+        };
+        let normal = (distance > 0.0 && distance.is_finite()).then(|| offset / distance);
+        if inside {
+            (-distance, normal.map(|n| -n))
+        } else {
+            (distance, normal)
+        }
+    }
+}
+
 /// Whether local point `p` is below the surface of a height field.
 pub(crate) fn below_height_field(shape: &dyn parry3d_f64::shape::Shape, p: Vector) -> bool {
     let top = shape.compute_local_aabb().maxs.y;
