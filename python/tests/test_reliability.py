@@ -209,3 +209,72 @@ def test_a_force_callback_calling_its_own_simulation_is_refused():
     with pytest.raises(mote.InputError, match="its own step"):
         sim.step(1e-4)
     assert sim.step_count == 0
+
+
+def _interrupt_after(seconds):
+    timer = threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    return timer
+
+
+def test_a_long_measurement_stops_on_ctrl_c():
+    from mote import _mote
+
+    problem = _mote.Problem("harmonic")
+    timer = _interrupt_after(0.3)
+    with pytest.raises(KeyboardInterrupt):
+        problem.measure("rk4", 2**40, repeats=1)  # 2e13 steps: hours
+    timer.join()
+    assert problem.measure("rk4", 2, repeats=1)["steps"] > 0
+
+
+def test_computing_a_reference_stops_on_ctrl_c_and_can_start_again():
+    from mote import _mote
+
+    problem = _mote.Problem("cloth")  # its RK4 reference takes over a second
+    timer = _interrupt_after(0.2)
+    with pytest.raises(KeyboardInterrupt):
+        problem.reference()
+    timer.join()
+    dt, agreement = problem.reference()
+    assert dt > 0 and agreement < 1e-6
+
+
+def test_a_panic_reaches_python_as_an_internal_error():
+    from mote import _mote
+
+    with pytest.raises(mote.InternalError, match="a panic raised on purpose in Simulation.step") as info:
+        _mote._panic_in("Simulation.step")
+    assert info.value.call == "_panic_in"
+
+
+@pytest.mark.parametrize("integrator, calls", [("backward_euler", 127), ("implicit_midpoint", 57)])
+def test_a_callback_exception_propagates_from_every_evaluation_of_a_step(integrator, calls):
+    # A stiff cloth-3 step of 0.2 s takes 12 (6) Newton iterations with 23 (1) line-search
+    # backtracks and calls the force `calls` times: the initial guess, finite-difference
+    # Jacobian columns and line-search trials. Whichever call raises, the step raises that
+    # very exception and leaves the state as it was.
+    class Boom(Exception):
+        pass
+
+    for failing in range(1, calls + 2):
+        count = [0]
+
+        def force(x, v, t):
+            count[0] += 1
+            if count[0] == failing:
+                raise Boom(failing)
+            return -0.01 * v
+
+        scene = problems.cloth(3, 1e4)
+        scene.add_force(force)
+        sim = mote.Simulation(scene, integrator, stability="ignore")
+        before = sim.positions
+        if failing > calls:  # no call fails: the step converges after exactly `calls` calls
+            assert sim.step(0.2).converged and count[0] == calls
+            continue
+        with pytest.raises(Boom) as info:
+            sim.step(0.2)
+        assert info.value.args == (failing,)
+        assert sim.step_count == 0
+        np.testing.assert_array_equal(sim.positions, before)

@@ -241,6 +241,12 @@ pub enum StepError {
         /// `duration / dt`.
         steps: Real,
     },
+    /// The caller stopped the work: its `keep_going` said no (Python's Ctrl-C).
+    #[error("stopped by the caller after {steps} steps")]
+    Interrupted {
+        /// Steps completed before it stopped.
+        steps: u64,
+    },
     /// A run's frames do not fit in memory.
     #[error(
         "the run's frames need {bytes} bytes, more than can be had: record fewer frames (record_every) or a shorter run"

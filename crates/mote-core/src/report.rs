@@ -237,6 +237,15 @@ impl Problem {
 
     /// Positions at the [`SAMPLES`] + 1 sample times `k T / SAMPLES`: exact, or the reference.
     pub fn truth(&self) -> Result<(Vec<Vec<Vec3>>, Option<Reference>), StepError> {
+        self.truth_while(&mut || true)
+    }
+
+    /// [`Problem::truth`], asking `keep_going` before each reference step: when it says no,
+    /// [`StepError::Interrupted`].
+    pub fn truth_while(
+        &self,
+        keep_going: &mut dyn FnMut() -> bool,
+    ) -> Result<(Vec<Vec<Vec3>>, Option<Reference>), StepError> {
         match self.exact {
             Some(f) => Ok((
                 (0..=SAMPLES)
@@ -245,7 +254,7 @@ impl Problem {
                 None,
             )),
             None => {
-                let reference = self.reference()?;
+                let reference = self.reference_while(keep_going)?;
                 Ok((reference.samples.clone(), Some(reference)))
             }
         }
@@ -254,8 +263,20 @@ impl Problem {
     /// RK4 at 4096 steps per sample interval (8 times more on the stiff chain), checked
     /// against RK4 at half as many.
     pub fn reference(&self) -> Result<Reference, StepError> {
-        let fine = sample_run(self, Box::new(Rk4::new()), self.reference_steps)?;
-        let coarse = sample_run(self, Box::new(Rk4::new()), self.reference_steps / 2)?;
+        self.reference_while(&mut || true)
+    }
+
+    fn reference_while(
+        &self,
+        keep_going: &mut dyn FnMut() -> bool,
+    ) -> Result<Reference, StepError> {
+        let fine = sample_run(self, Box::new(Rk4::new()), self.reference_steps, keep_going)?;
+        let coarse = sample_run(
+            self,
+            Box::new(Rk4::new()),
+            self.reference_steps / 2,
+            keep_going,
+        )?;
         let agreement = max_error(&fine, &coarse) / self.length;
         Ok(Reference {
             dt: self.duration / (SAMPLES * self.reference_steps) as Real,
@@ -291,16 +312,40 @@ fn sample_run(
     p: &Problem,
     integrator: Box<dyn Integrator>,
     per_sample: usize,
+    keep_going: &mut dyn FnMut() -> bool,
 ) -> Result<Vec<Vec<Vec3>>, StepError> {
     let mut sim = Simulation::with_boxed(p.scene.clone(), integrator);
     sim.set_stability_check(StabilityCheck::Ignore);
     let dt = p.duration / (SAMPLES * per_sample) as Real;
     let mut out = vec![sim.state().positions().to_vec()];
     for _ in 0..SAMPLES {
-        sim.advance(dt, per_sample as u64)?;
+        advance_while(&mut sim, dt, per_sample as u64, keep_going)?;
         out.push(sim.state().positions().to_vec());
     }
     Ok(out)
+}
+
+/// [`Simulation::advance`], asking `keep_going` before each step: when it says no,
+/// [`StepError::Interrupted`].
+fn advance_while(
+    sim: &mut Simulation,
+    dt: Real,
+    steps: u64,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<crate::stats::StepStats, StepError> {
+    let mut total = crate::stats::StepStats {
+        converged: true,
+        ..Default::default()
+    };
+    for _ in 0..steps {
+        if !keep_going() {
+            return Err(StepError::Interrupted {
+                steps: sim.state().step(),
+            });
+        }
+        total += sim.step(dt)?;
+    }
+    Ok(total)
 }
 
 /// One run of a work-precision sweep.
@@ -342,6 +387,19 @@ pub fn measure(
     repeats: usize,
     truth: &[Vec<Vec3>],
 ) -> Run {
+    measure_while(problem, make, per_sample, repeats, truth, &mut || true)
+        .unwrap_or_else(|| unreachable!("never stopped"))
+}
+
+/// [`measure`], asking `keep_going` before each step: `None` when it says no.
+pub fn measure_while(
+    problem: &Problem,
+    make: &dyn Fn() -> Box<dyn Integrator>,
+    per_sample: usize,
+    repeats: usize,
+    truth: &[Vec<Vec3>],
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Option<Run> {
     let dt = problem.duration / (SAMPLES * per_sample) as Real;
     let mut best = Duration::MAX;
     let mut result = None;
@@ -353,7 +411,8 @@ pub fn measure(
         let mut errors = Vec::with_capacity(SAMPLES);
         let mut outcome = Ok(crate::stats::StepStats::default());
         for expected in &truth[1..=SAMPLES] {
-            match sim.advance(dt, per_sample as u64) {
+            match advance_while(&mut sim, dt, per_sample as u64, keep_going) {
+                Err(StepError::Interrupted { .. }) => return None,
                 Ok(stats) => {
                     if let Ok(total) = &mut outcome {
                         *total += stats;
@@ -426,5 +485,5 @@ pub fn measure(
     }
     let mut run = result.expect("at least one run");
     run.wall = best;
-    run
+    Some(run)
 }

@@ -1,7 +1,7 @@
 //! Rust errors to Python exceptions (`mote._errors`), in one exhaustive match per error type.
 
 use mote_core::{Quantity, SceneError, ShapeError, StepError};
-use pyo3::exceptions::PyMemoryError;
+use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError};
 use pyo3::prelude::*;
 
 use crate::force::PyCallbackError;
@@ -33,10 +33,24 @@ pub fn catch_panic<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 /// `InternalError` for a panic caught in the call `call`: it never leaves mote as pyo3's
 /// `PanicException` (a `BaseException` that `except MoteError` misses).
 pub fn internal(py: Python<'_>, call: &'static str, panic: String) -> PyErr {
-    let message = format!(
-        "{call}: internal error, the state is the one before the failing step (please report it): {panic}"
-    );
+    let message = format!("{call}: internal error in mote (please report it): {panic}");
     raise(py, "InternalError", message, &[("call", call.to_value(py))])
+}
+
+/// Runs the body `f` of the Python entry point `call`, turning a panic into [`internal`].
+pub fn guard<T>(
+    py: Python<'_>,
+    call: &'static str,
+    f: impl FnOnce() -> PyResult<T>,
+) -> PyResult<T> {
+    catch_panic(f).unwrap_or_else(|panic| Err(internal(py, call, panic)))
+}
+
+/// Panics inside [`guard`], as a bug in mote would: the tests check that it reaches Python
+/// as `InternalError` naming `call`, not as pyo3's `PanicException`.
+#[pyfunction]
+pub fn _panic_in(py: Python<'_>, call: String) -> PyResult<()> {
+    guard(py, "_panic_in", || panic!("a panic raised on purpose in {call}"))
 }
 
 /// `InputError` (a bad argument shape, dtype or value before it reaches the engine).
@@ -232,6 +246,7 @@ pub fn step(py: Python<'_>, e: StepError) -> PyErr {
             ("InputError", vec![("duration", v(duration)), ("dt", v(dt))])
         }
         StepError::TooManySteps { steps } => ("InputError", vec![("steps", v(steps))]),
+        StepError::Interrupted { .. } => return PyKeyboardInterrupt::new_err(message),
         StepError::OutOfMemory { bytes } => {
             let bytes = u64::try_from(*bytes).unwrap_or(u64::MAX);
             let error = PyMemoryError::new_err(message);

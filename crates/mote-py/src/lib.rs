@@ -7,6 +7,7 @@ mod integrators;
 mod report;
 mod scene;
 mod shapes;
+mod signals;
 mod simulation;
 
 use pyo3::prelude::*;
@@ -37,6 +38,7 @@ fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(shapes::_read_obj, m)?)?;
     m.add_function(wrap_pyfunction!(scene::_scene_from_ops, m)?)?;
     m.add_function(wrap_pyfunction!(simulation::_simulation_from, m)?)?;
+    m.add_function(wrap_pyfunction!(errors::_panic_in, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -7,6 +7,7 @@ use pyo3::types::PyDict;
 
 use crate::errors;
 use crate::integrators;
+use crate::signals;
 
 /// A built-in accuracy problem (`mote._mote.Problem(name)`); its truth (exact, or the RK4
 /// reference with its self-convergence) is computed once, on first use.
@@ -20,18 +21,20 @@ pub struct PyProblem {
 impl PyProblem {
     #[new]
     fn new(py: Python<'_>, name: &str) -> PyResult<Self> {
-        let problem = report::problem(name).ok_or_else(|| {
-            errors::input(
-                py,
-                format!(
-                    "problem: unknown {name:?}; expected one of {:?}",
-                    report::PROBLEMS
-                ),
-            )
-        })?;
-        Ok(PyProblem {
-            problem,
-            truth: None,
+        errors::guard(py, "Problem", || {
+            let problem = report::problem(name).ok_or_else(|| {
+                errors::input(
+                    py,
+                    format!(
+                        "problem: unknown {name:?}; expected one of {:?}",
+                        report::PROBLEMS
+                    ),
+                )
+            })?;
+            Ok(PyProblem {
+                problem,
+                truth: None,
+            })
         })
     }
 
@@ -76,9 +79,11 @@ impl PyProblem {
 
     /// `None` for an exact problem, else (reference dt [s], self-convergence bound).
     fn reference(&mut self, py: Python<'_>) -> PyResult<Option<(f64, f64)>> {
-        self.ensure_truth(py)?;
-        let reference = self.truth.as_ref().and_then(|(_, r)| r.as_ref());
-        Ok(reference.map(|r| (r.dt, r.agreement)))
+        errors::guard(py, "Problem.reference", || {
+            self.ensure_truth(py)?;
+            let reference = self.truth.as_ref().and_then(|(_, r)| r.as_ref());
+            Ok(reference.map(|r| (r.dt, r.agreement)))
+        })
     }
 
     /// One run at `per_sample` steps per sample interval, the fastest of `repeats` after a
@@ -112,13 +117,25 @@ impl PyProblem {
         self.ensure_truth(py)?;
         let (truth, _) = self.truth.as_ref().expect("computed above");
         let problem = &self.problem;
-        let run = py
-            .detach(|| {
-                errors::catch_panic(|| {
-                    report::measure(problem, &|| spec.build(), per_sample.max(1), repeats, truth)
-                })
+        let (run, interrupt) = signals::interruptible(py, |keep_going| {
+            errors::catch_panic(|| {
+                let make = || spec.build();
+                report::measure_while(
+                    problem,
+                    &make,
+                    per_sample.max(1),
+                    repeats,
+                    truth,
+                    keep_going,
+                )
             })
-            .map_err(|panic| errors::internal(py, "Problem.measure", panic))?;
+        });
+        let run = run.map_err(|panic| errors::internal(py, "Problem.measure", panic))?;
+        let Some(run) = run else {
+            return Err(interrupt.unwrap_or_else(|| {
+                errors::internal(py, "Problem.measure", "stopped without a signal".into())
+            }));
+        };
         let d = PyDict::new(py);
         d.set_item("problem", run.problem)?;
         d.set_item("integrator", run.integrator)?;
@@ -147,9 +164,12 @@ impl PyProblem {
     fn ensure_truth(&mut self, py: Python<'_>) -> PyResult<()> {
         if self.truth.is_none() {
             let problem = &self.problem;
-            let truth = py
-                .detach(|| problem.truth())
-                .map_err(|e| errors::step(py, e))?;
+            let (truth, interrupt) = signals::interruptible(py, |keep_going| {
+                errors::catch_panic(|| problem.truth_while(keep_going))
+            });
+            let truth = truth
+                .map_err(|panic| errors::internal(py, "Problem.truth", panic))?
+                .map_err(|e| interrupt.unwrap_or_else(|| errors::step(py, e)))?;
             self.truth = Some(truth);
         }
         Ok(())

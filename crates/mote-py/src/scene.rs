@@ -66,37 +66,43 @@ impl PyScene {
 
     /// Sets the gravitational acceleration (3,) [m/s^2].
     fn set_gravity(&mut self, py: Python<'_>, gravity: &Bound<'_, PyAny>) -> PyResult<()> {
-        let g = convert::vector(gravity, "gravity")?;
-        self.inner
-            .set_gravity(g)
-            .map_err(|e| errors::scene(py, e))?;
-        self.record(
-            py,
-            "set_gravity",
-            (convert::vector_to_numpy(py, &g),).into_pyobject(py)?,
-            None,
-        )
+        errors::guard(py, "Scene.set_gravity", || {
+            let g = convert::vector(gravity, "gravity")?;
+            self.inner
+                .set_gravity(g)
+                .map_err(|e| errors::scene(py, e))?;
+            self.record(
+                py,
+                "set_gravity",
+                (convert::vector_to_numpy(py, &g),).into_pyobject(py)?,
+                None,
+            )
+        })
     }
 
     /// Sets the linear air drag coefficient [kg/s] (>= 0).
     fn set_drag(&mut self, py: Python<'_>, drag: Real) -> PyResult<()> {
-        self.inner
-            .set_drag(drag)
-            .map_err(|e| errors::scene(py, e))?;
-        self.record(py, "set_drag", (drag,).into_pyobject(py)?, None)
+        errors::guard(py, "Scene.set_drag", || {
+            self.inner
+                .set_drag(drag)
+                .map_err(|e| errors::scene(py, e))?;
+            self.record(py, "set_drag", (drag,).into_pyobject(py)?, None)
+        })
     }
 
     /// Sets the collision radius [m] of every particle without its own.
     fn set_particle_radius(&mut self, py: Python<'_>, radius: Real) -> PyResult<()> {
-        self.inner
-            .set_particle_radius(radius)
-            .map_err(|e| errors::scene(py, e))?;
-        self.record(
-            py,
-            "set_particle_radius",
-            (radius,).into_pyobject(py)?,
-            None,
-        )
+        errors::guard(py, "Scene.set_particle_radius", || {
+            self.inner
+                .set_particle_radius(radius)
+                .map_err(|e| errors::scene(py, e))?;
+            self.record(
+                py,
+                "set_particle_radius",
+                (radius,).into_pyobject(py)?,
+                None,
+            )
+        })
     }
 
     /// Adds particles, all or none; returns their indices (int64).
@@ -110,62 +116,64 @@ impl PyScene {
         radii: Option<&Bound<'py, PyAny>>,
         pinned: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let x = convert::vectors(positions, "positions")?;
-        let n = x.len();
-        let v = match velocities {
-            Some(v) => {
-                let v = convert::vectors(v, "velocities")?;
-                if v.len() != n {
-                    return Err(convert::shape_mismatch(
-                        "velocities",
-                        &format!("({n}, 3)"),
-                        &[v.len(), 3],
-                    ));
+        errors::guard(py, "Scene.add_particles", || {
+            let x = convert::vectors(positions, "positions")?;
+            let n = x.len();
+            let v = match velocities {
+                Some(v) => {
+                    let v = convert::vectors(v, "velocities")?;
+                    if v.len() != n {
+                        return Err(convert::shape_mismatch(
+                            "velocities",
+                            &format!("({n}, 3)"),
+                            &[v.len(), 3],
+                        ));
+                    }
+                    v
                 }
-                v
+                None => vec![Vec3::zeros(); n],
+            };
+            let m = match masses {
+                Some(m) => convert::per_item(m, "masses", n)?,
+                None => vec![1.0; n],
+            };
+            let r = match radii {
+                Some(r) => Some(convert::per_item(r, "radii", n)?),
+                None => None,
+            };
+            let pins: Vec<bool> = match pinned {
+                Some(p) => convert::pins(p, n)?,
+                None => vec![false; n],
+            };
+            let particles = (0..n).map(|i| {
+                let mut p = Particle::new(x[i]).with_velocity(v[i]).with_mass(m[i]);
+                if pins[i] {
+                    p = p.pinned();
+                }
+                if let Some(r) = &r {
+                    p = p.with_radius(r[i]);
+                }
+                p
+            });
+            let range = self
+                .inner
+                .add_particles(particles)
+                .map_err(|e| errors::scene(py, e))?;
+            let kwargs = PyDict::new(py);
+            kwargs.set_item("velocities", vectors_to_numpy(py, &v)?)?;
+            kwargs.set_item("masses", PyArray1::from_vec(py, m))?;
+            if let Some(r) = r {
+                kwargs.set_item("radii", PyArray1::from_vec(py, r))?;
             }
-            None => vec![Vec3::zeros(); n],
-        };
-        let m = match masses {
-            Some(m) => convert::per_item(m, "masses", n)?,
-            None => vec![1.0; n],
-        };
-        let r = match radii {
-            Some(r) => Some(convert::per_item(r, "radii", n)?),
-            None => None,
-        };
-        let pins: Vec<bool> = match pinned {
-            Some(p) => convert::pins(p, n)?,
-            None => vec![false; n],
-        };
-        let particles = (0..n).map(|i| {
-            let mut p = Particle::new(x[i]).with_velocity(v[i]).with_mass(m[i]);
-            if pins[i] {
-                p = p.pinned();
-            }
-            if let Some(r) = &r {
-                p = p.with_radius(r[i]);
-            }
-            p
-        });
-        let range = self
-            .inner
-            .add_particles(particles)
-            .map_err(|e| errors::scene(py, e))?;
-        let kwargs = PyDict::new(py);
-        kwargs.set_item("velocities", vectors_to_numpy(py, &v)?)?;
-        kwargs.set_item("masses", PyArray1::from_vec(py, m))?;
-        if let Some(r) = r {
-            kwargs.set_item("radii", PyArray1::from_vec(py, r))?;
-        }
-        kwargs.set_item("pinned", PyArray1::from_vec(py, pins))?;
-        self.record(
-            py,
-            "add_particles",
-            (vectors_to_numpy(py, &x)?,).into_pyobject(py)?,
-            Some(kwargs),
-        )?;
-        Ok(ids(py, range))
+            kwargs.set_item("pinned", PyArray1::from_vec(py, pins))?;
+            self.record(
+                py,
+                "add_particles",
+                (vectors_to_numpy(py, &x)?,).into_pyobject(py)?,
+                Some(kwargs),
+            )?;
+            Ok(ids(py, range))
+        })
     }
 
     /// Adds one particle; returns its index.
@@ -179,49 +187,53 @@ impl PyScene {
         radius: Option<Real>,
         pinned: bool,
     ) -> PyResult<i64> {
-        let x = convert::vector(position, "position")?;
-        let v = match velocity {
-            Some(v) => convert::vector(v, "velocity")?,
-            None => Vec3::zeros(),
-        };
-        let xs = vectors_to_numpy(py, &[x])?;
-        let vs = vectors_to_numpy(py, &[v])?;
-        let masses = mass.into_pyobject(py)?.into_any();
-        let radii = radius
-            .map(|r| r.into_pyobject(py))
-            .transpose()?
-            .map(Bound::into_any);
-        let pins = pinned.into_pyobject(py)?.to_owned().into_any();
-        let out = self.add_particles(
-            py,
-            &xs,
-            Some(&vs),
-            Some(&masses),
-            radii.as_ref(),
-            Some(&pins),
-        )?;
-        let first: Vec<i64> = out.readonly_first()?;
-        Ok(first[0])
+        errors::guard(py, "Scene.add_particle", || {
+            let x = convert::vector(position, "position")?;
+            let v = match velocity {
+                Some(v) => convert::vector(v, "velocity")?,
+                None => Vec3::zeros(),
+            };
+            let xs = vectors_to_numpy(py, &[x])?;
+            let vs = vectors_to_numpy(py, &[v])?;
+            let masses = mass.into_pyobject(py)?.into_any();
+            let radii = radius
+                .map(|r| r.into_pyobject(py))
+                .transpose()?
+                .map(Bound::into_any);
+            let pins = pinned.into_pyobject(py)?.to_owned().into_any();
+            let out = self.add_particles(
+                py,
+                &xs,
+                Some(&vs),
+                Some(&masses),
+                radii.as_ref(),
+                Some(&pins),
+            )?;
+            let first: Vec<i64> = out.readonly_first()?;
+            Ok(first[0])
+        })
     }
 
     /// Pins particles (inverse mass 0): an index or an array of them, all or none.
     fn pin(&mut self, py: Python<'_>, particles: &Bound<'_, PyAny>) -> PyResult<()> {
-        let (list, _) = convert::indices(particles, "particles", None)?;
-        let n = self.inner.particle_count();
-        if let Some(&bad) = list.iter().find(|&&p| p >= n) {
-            return Err(errors::scene(
-                py,
-                mote_core::SceneError::ParticleOutOfRange {
-                    particle: bad,
-                    particle_count: n,
-                },
-            ));
-        }
-        for &p in &list {
-            self.inner.pin(p).map_err(|e| errors::scene(py, e))?;
-        }
-        let array = PyArray1::from_vec(py, list.iter().map(|&p| p as i64).collect());
-        self.record(py, "pin", (array,).into_pyobject(py)?, None)
+        errors::guard(py, "Scene.pin", || {
+            let (list, _) = convert::indices(particles, "particles", None)?;
+            let n = self.inner.particle_count();
+            if let Some(&bad) = list.iter().find(|&&p| p >= n) {
+                return Err(errors::scene(
+                    py,
+                    mote_core::SceneError::ParticleOutOfRange {
+                        particle: bad,
+                        particle_count: n,
+                    },
+                ));
+            }
+            for &p in &list {
+                self.inner.pin(p).map_err(|e| errors::scene(py, e))?;
+            }
+            let array = PyArray1::from_vec(py, list.iter().map(|&p| p as i64).collect());
+            self.record(py, "pin", (array,).into_pyobject(py)?, None)
+        })
     }
 
     /// Adds springs between `pairs` (S, 2), all or none; stiffness [N per unit strain] (given),
@@ -236,45 +248,47 @@ impl PyScene {
         damping: Option<&Bound<'py, PyAny>>,
         rest_lengths: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let (flat, _) = convert::indices(pairs, "pairs", Some(2))?;
-        let s = flat.len() / 2;
-        let k = convert::per_item(stiffness, "stiffness", s)?;
-        let c = match damping {
-            Some(c) => convert::per_item(c, "damping", s)?,
-            None => vec![0.0; s],
-        };
-        let l = match rest_lengths {
-            Some(l) => convert::per_item(l, "rest_lengths", s)?,
-            None => vec![Real::NAN; s],
-        };
-        let springs = (0..s).map(|i| {
-            let spring = Spring::new(flat[2 * i], flat[2 * i + 1], k[i]).with_damping(c[i]);
-            if l[i].is_nan() {
-                spring
-            } else {
-                spring.with_rest_length(l[i])
-            }
-        });
-        let range = self
-            .inner
-            .add_springs(springs)
-            .map_err(|e| errors::scene(py, e))?;
-        // Record the rest lengths actually used, so a rebuilt scene does not depend on the
-        // positions at the time of the call.
-        let used: Vec<Real> = self
-            .inner
-            .springs()
-            .skip(range.start)
-            .map(|sp| sp.rest_length.unwrap_or(Real::NAN))
-            .collect();
-        let kwargs = PyDict::new(py);
-        kwargs.set_item("stiffness", PyArray1::from_vec(py, k))?;
-        kwargs.set_item("damping", PyArray1::from_vec(py, c))?;
-        kwargs.set_item("rest_lengths", PyArray1::from_vec(py, used))?;
-        let pairs =
-            PyArray1::from_vec(py, flat.iter().map(|&p| p as i64).collect()).reshape([s, 2])?;
-        self.record(py, "add_springs", (pairs,).into_pyobject(py)?, Some(kwargs))?;
-        Ok(ids(py, range))
+        errors::guard(py, "Scene.add_springs", || {
+            let (flat, _) = convert::indices(pairs, "pairs", Some(2))?;
+            let s = flat.len() / 2;
+            let k = convert::per_item(stiffness, "stiffness", s)?;
+            let c = match damping {
+                Some(c) => convert::per_item(c, "damping", s)?,
+                None => vec![0.0; s],
+            };
+            let l = match rest_lengths {
+                Some(l) => convert::per_item(l, "rest_lengths", s)?,
+                None => vec![Real::NAN; s],
+            };
+            let springs = (0..s).map(|i| {
+                let spring = Spring::new(flat[2 * i], flat[2 * i + 1], k[i]).with_damping(c[i]);
+                if l[i].is_nan() {
+                    spring
+                } else {
+                    spring.with_rest_length(l[i])
+                }
+            });
+            let range = self
+                .inner
+                .add_springs(springs)
+                .map_err(|e| errors::scene(py, e))?;
+            // Record the rest lengths actually used, so a rebuilt scene does not depend on the
+            // positions at the time of the call.
+            let used: Vec<Real> = self
+                .inner
+                .springs()
+                .skip(range.start)
+                .map(|sp| sp.rest_length.unwrap_or(Real::NAN))
+                .collect();
+            let kwargs = PyDict::new(py);
+            kwargs.set_item("stiffness", PyArray1::from_vec(py, k))?;
+            kwargs.set_item("damping", PyArray1::from_vec(py, c))?;
+            kwargs.set_item("rest_lengths", PyArray1::from_vec(py, used))?;
+            let pairs =
+                PyArray1::from_vec(py, flat.iter().map(|&p| p as i64).collect()).reshape([s, 2])?;
+            self.record(py, "add_springs", (pairs,).into_pyobject(py)?, Some(kwargs))?;
+            Ok(ids(py, range))
+        })
     }
 
     /// Adds one spring; returns its index.
@@ -288,16 +302,18 @@ impl PyScene {
         damping: Real,
         rest_length: Option<Real>,
     ) -> PyResult<i64> {
-        let pairs = PyList::new(py, [[a, b]])?.into_any();
-        let k = stiffness.into_pyobject(py)?.into_any();
-        let c = damping.into_pyobject(py)?.into_any();
-        let l = rest_length
-            .map(|l| l.into_pyobject(py))
-            .transpose()?
-            .map(Bound::into_any);
-        let out = self.add_springs(py, &pairs, &k, Some(&c), l.as_ref())?;
-        let first: Vec<i64> = out.readonly_first()?;
-        Ok(first[0])
+        errors::guard(py, "Scene.add_spring", || {
+            let pairs = PyList::new(py, [[a, b]])?.into_any();
+            let k = stiffness.into_pyobject(py)?.into_any();
+            let c = damping.into_pyobject(py)?.into_any();
+            let l = rest_length
+                .map(|l| l.into_pyobject(py))
+                .transpose()?
+                .map(Bound::into_any);
+            let out = self.add_springs(py, &pairs, &k, Some(&c), l.as_ref())?;
+            let first: Vec<i64> = out.readonly_first()?;
+            Ok(first[0])
+        })
     }
 
     /// Adds a collider of `shape`; returns its index. `material` (a `mote.Material`, default
@@ -315,103 +331,107 @@ impl PyScene {
         velocity: Option<&Bound<'_, PyAny>>,
         angular_velocity: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<i64> {
-        let handle = crate::shapes::handle(shape).ok_or_else(|| {
-            let given = shape.repr().map(|r| r.to_string()).unwrap_or_default();
-            convert::input(format!(
-                "shape: expected a mote shape (mote.HalfSpace(...), mote.Sphere(...), ...), got {given}"
-            ))
-        })?;
-        let material = material.unwrap_or(PyMaterial(Material::default()));
-        let get = |v: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Vec3> {
-            v.map_or(Ok(Vec3::zeros()), |v| convert::vector(v, name))
-        };
-        let (p, r, v, w) = (
-            get(position, "position")?,
-            get(rotation, "rotation")?,
-            get(velocity, "velocity")?,
-            get(angular_velocity, "angular_velocity")?,
-        );
-        let collider = Collider::new(handle)
-            .at(p)
-            .rotated(r)
-            .moving(v, w)
-            .with_material(material.0);
-        let index = self
-            .inner
-            .add_collider(collider)
-            .map_err(|e| errors::scene(py, e))?;
-        let kwargs = PyDict::new(py);
-        kwargs.set_item("material", material)?;
-        for (name, value) in [
-            ("position", p),
-            ("rotation", r),
-            ("velocity", v),
-            ("angular_velocity", w),
-        ] {
-            kwargs.set_item(name, convert::vector_to_numpy(py, &value))?;
-        }
-        self.record(
-            py,
-            "add_collider",
-            (shape,).into_pyobject(py)?,
-            Some(kwargs),
-        )?;
-        Ok(index as i64)
+        errors::guard(py, "Scene.add_collider", || {
+            let handle = crate::shapes::handle(shape).ok_or_else(|| {
+                let given = shape.repr().map(|r| r.to_string()).unwrap_or_default();
+                convert::input(format!(
+                    "shape: expected a mote shape (mote.HalfSpace(...), mote.Sphere(...), ...), got {given}"
+                ))
+            })?;
+            let material = material.unwrap_or(PyMaterial(Material::default()));
+            let get = |v: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Vec3> {
+                v.map_or(Ok(Vec3::zeros()), |v| convert::vector(v, name))
+            };
+            let (p, r, v, w) = (
+                get(position, "position")?,
+                get(rotation, "rotation")?,
+                get(velocity, "velocity")?,
+                get(angular_velocity, "angular_velocity")?,
+            );
+            let collider = Collider::new(handle)
+                .at(p)
+                .rotated(r)
+                .moving(v, w)
+                .with_material(material.0);
+            let index = self
+                .inner
+                .add_collider(collider)
+                .map_err(|e| errors::scene(py, e))?;
+            let kwargs = PyDict::new(py);
+            kwargs.set_item("material", material)?;
+            for (name, value) in [
+                ("position", p),
+                ("rotation", r),
+                ("velocity", v),
+                ("angular_velocity", w),
+            ] {
+                kwargs.set_item(name, convert::vector_to_numpy(py, &value))?;
+            }
+            self.record(
+                py,
+                "add_collider",
+                (shape,).into_pyobject(py)?,
+                Some(kwargs),
+            )?;
+            Ok(index as i64)
+        })
     }
 
     /// Makes this empty scene Rust's ready-made scene `name` of `mote_core::problems`
     /// ("cloth", "damped_cloth", "cloth_on_sphere", "chain") with its numeric arguments
     /// (see `mote.problems`).
     fn _problem(&mut self, py: Python<'_>, name: &str, values: Vec<Real>) -> PyResult<()> {
-        if self.inner.particle_count() > 0 || !self.ops.bind(py).is_empty() {
-            return Err(convert::input(
-                "a ready-made scene is built into an empty Scene".into(),
-            ));
-        }
-        let count = |x: Real, what: &str| -> PyResult<usize> {
-            if x.is_finite() && x >= 0.0 && x.fract() == 0.0 {
-                Ok(x as usize)
-            } else {
-                Err(convert::input(format!("{what}: expected a count, got {x}")))
+        errors::guard(py, "Scene._problem", || {
+            if self.inner.particle_count() > 0 || !self.ops.bind(py).is_empty() {
+                return Err(convert::input(
+                    "a ready-made scene is built into an empty Scene".into(),
+                ));
             }
-        };
-        let n = |need: usize| -> PyResult<()> {
-            if values.len() == need {
-                Ok(())
-            } else {
-                Err(convert::input(format!(
-                    "{name}: expected {need} arguments, got {}",
-                    values.len()
-                )))
+            let count = |x: Real, what: &str| -> PyResult<usize> {
+                if x.is_finite() && x >= 0.0 && x.fract() == 0.0 {
+                    Ok(x as usize)
+                } else {
+                    Err(convert::input(format!("{what}: expected a count, got {x}")))
+                }
+            };
+            let n = |need: usize| -> PyResult<()> {
+                if values.len() == need {
+                    Ok(())
+                } else {
+                    Err(convert::input(format!(
+                        "{name}: expected {need} arguments, got {}",
+                        values.len()
+                    )))
+                }
+            };
+            let scene = match name {
+                "cloth" => {
+                    n(2)?;
+                    problems::cloth(count(values[0], "n")?, values[1])
+                }
+                "damped_cloth" => {
+                    n(3)?;
+                    problems::damped_cloth(count(values[0], "n")?, values[1], values[2])
+                }
+                "cloth_on_sphere" => {
+                    n(2)?;
+                    problems::cloth_on_sphere(count(values[0], "n")?, values[1])
+                }
+                "chain" => {
+                    n(5)?;
+                    problems::chain(count(values[0], "n")?, values[1], values[2], values[3], values[4])
+                }
+                other => {
+                    return Err(convert::input(format!(
+                        "problem: unknown {other:?}; expected 'cloth', 'damped_cloth', 'cloth_on_sphere' or 'chain'"
+                    )));
+                }
             }
-        };
-        let scene = match name {
-            "cloth" => {
-                n(2)?;
-                problems::cloth(count(values[0], "n")?, values[1])
-            }
-            "damped_cloth" => {
-                n(3)?;
-                problems::damped_cloth(count(values[0], "n")?, values[1], values[2])
-            }
-            "cloth_on_sphere" => {
-                n(2)?;
-                problems::cloth_on_sphere(count(values[0], "n")?, values[1])
-            }
-            "chain" => {
-                n(5)?;
-                problems::chain(count(values[0], "n")?, values[1], values[2], values[3], values[4])
-            }
-            other => {
-                return Err(convert::input(format!(
-                    "problem: unknown {other:?}; expected 'cloth', 'damped_cloth', 'cloth_on_sphere' or 'chain'"
-                )));
-            }
-        }
-        .map_err(|e| errors::scene(py, e))?;
-        self.inner = scene;
-        let args = (name, PyList::new(py, values)?).into_pyobject(py)?;
-        self.record(py, "_problem", args, None)
+            .map_err(|e| errors::scene(py, e))?;
+            self.inner = scene;
+            let args = (name, PyList::new(py, values)?).into_pyobject(py)?;
+            self.record(py, "_problem", args, None)
+        })
     }
 
     /// Adds a general force `fn(x, v, t) -> (N, 3)` [N]; `jacobian(x, v, t) -> (dfdx, dfdv)`,
@@ -425,38 +445,42 @@ impl PyScene {
         force: &Bound<'_, PyAny>,
         jacobian: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<i64> {
-        if !force.is_callable() {
-            return Err(convert::input(
-                "force: expected a callable fn(x, v, t)".into(),
-            ));
-        }
-        if let Some(j) = jacobian {
-            if !j.is_callable() {
+        errors::guard(py, "Scene.add_force", || {
+            if !force.is_callable() {
                 return Err(convert::input(
-                    "jacobian: expected a callable fn(x, v, t)".into(),
+                    "force: expected a callable fn(x, v, t)".into(),
                 ));
             }
-        }
-        let index = self
-            .inner
-            .add_force(PyForce {
-                callback: force.clone().unbind(),
-                jacobian: jacobian.map(|j| j.clone().unbind()),
-            })
-            .map_err(|e| errors::scene(py, e))?;
-        let kwargs = PyDict::new(py);
-        kwargs.set_item("jacobian", jacobian)?;
-        self.record(py, "add_force", (force,).into_pyobject(py)?, Some(kwargs))?;
-        Ok(index as i64)
+            if let Some(j) = jacobian {
+                if !j.is_callable() {
+                    return Err(convert::input(
+                        "jacobian: expected a callable fn(x, v, t)".into(),
+                    ));
+                }
+            }
+            let index = self
+                .inner
+                .add_force(PyForce {
+                    callback: force.clone().unbind(),
+                    jacobian: jacobian.map(|j| j.clone().unbind()),
+                })
+                .map_err(|e| errors::scene(py, e))?;
+            let kwargs = PyDict::new(py);
+            kwargs.set_item("jacobian", jacobian)?;
+            self.record(py, "add_force", (force,).into_pyobject(py)?, Some(kwargs))?;
+            Ok(index as i64)
+        })
     }
 
     /// The largest stable step [s] of `integrator` (an integrator or its name) for the scene
     /// about its initial state, from its fastest oscillation: infinite for implicit methods
     /// and scenes without springs, 0 for forward Euler with springs.
     fn stable_dt(&self, py: Python<'_>, integrator: &Bound<'_, PyAny>) -> PyResult<Real> {
-        let (spec, _) = crate::integrators::resolve(integrator)?;
-        let scene = &self.inner;
-        Ok(py.detach(|| mote_core::stability::stable_dt(scene, spec.build().as_ref())))
+        errors::guard(py, "Scene.stable_dt", || {
+            let (spec, _) = crate::integrators::resolve(integrator)?;
+            let scene = &self.inner;
+            Ok(py.detach(|| mote_core::stability::stable_dt(scene, spec.build().as_ref())))
+        })
     }
 
     /// Number of particles.

@@ -66,81 +66,88 @@ pub fn _read_obj<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    let (vertices, triangles) = Shape::read_obj(path).map_err(|e| errors::shape(py, e))?;
-    let (n, m) = (vertices.len(), triangles.len());
-    let flat: Vec<Real> = vertices.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
-    let tris: Vec<i64> = triangles.iter().flatten().map(|&i| i as i64).collect();
-    Ok((
-        PyArray1::from_vec(py, flat).reshape([n, 3])?.into_any(),
-        PyArray1::from_vec(py, tris).reshape([m, 3])?.into_any(),
-    ))
+    errors::guard(py, "TriMesh.from_obj", || {
+        let (vertices, triangles) = Shape::read_obj(path).map_err(|e| errors::shape(py, e))?;
+        let (n, m) = (vertices.len(), triangles.len());
+        let flat: Vec<Real> = vertices.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+        let tris: Vec<i64> = triangles.iter().flatten().map(|&i| i as i64).collect();
+        Ok((
+            PyArray1::from_vec(py, flat).reshape([n, 3])?.into_any(),
+            PyArray1::from_vec(py, tris).reshape([m, 3])?.into_any(),
+        ))
+    })
 }
 
 /// Builds a shape of `kind` from `params` (the shape class's constructor arguments).
 #[pyfunction]
 pub fn _make_shape(py: Python<'_>, kind: &str, params: &Bound<'_, PyDict>) -> PyResult<PyShape> {
-    let shape = match kind {
-        "half_space" => Shape::half_space(vec3(params, "normal")?, real(params, "offset")?),
-        "sphere" => Shape::sphere(real(params, "radius")?),
-        "cuboid" => Shape::cuboid(vec3(params, "half_extents")?),
-        "capsule" => Shape::capsule(
-            vec3(params, "a")?,
-            vec3(params, "b")?,
-            real(params, "radius")?,
-        ),
-        "cylinder" => Shape::cylinder(real(params, "half_height")?, real(params, "radius")?),
-        "convex_hull" => Shape::convex_hull(&convert::vectors(&item(params, "points")?, "points")?),
-        "trimesh" => {
-            let vertices = convert::vectors(&item(params, "vertices")?, "vertices")?;
-            let (flat, _) = convert::indices(&item(params, "triangles")?, "triangles", Some(3))?;
-            let triangles: Vec<[usize; 3]> =
-                flat.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
-            Shape::trimesh(&vertices, &triangles)
-        }
-        "obj" => {
-            let path: std::path::PathBuf = item(params, "path")?.extract()?;
-            Shape::trimesh_from_obj(path)
-        }
-        "height_field" => {
-            let (data, shape) = convert::floats(&item(params, "heights")?, "heights")?;
-            let [rows, cols] = shape.as_slice() else {
-                return Err(convert::shape_mismatch(
-                    "heights",
-                    "(rows, columns)",
-                    &shape,
-                ));
-            };
-            let heights: Vec<Vec<Real>> = (0..*rows)
-                .map(|i| data[i * cols..(i + 1) * cols].to_vec())
-                .collect();
-            Shape::height_field(&heights, vec3(params, "scale")?)
-        }
-        "compound" => {
-            let mut parts = Vec::new();
-            for (i, part) in item(params, "parts")?.try_iter()?.enumerate() {
-                let part = part?;
-                let (shape, position, rotation): (
-                    Bound<'_, PyAny>,
-                    Bound<'_, PyAny>,
-                    Bound<'_, PyAny>,
-                ) = part.extract().map_err(|_| {
-                    convert::input(format!("parts[{i}]: expected (shape, position, rotation)"))
-                })?;
-                let handle = handle(&shape)
-                    .ok_or_else(|| convert::input(format!("parts[{i}]: not a mote shape")))?;
-                parts.push((
-                    convert::vector(&position, &format!("parts[{i}].position"))?,
-                    convert::vector(&rotation, &format!("parts[{i}].rotation"))?,
-                    handle,
-                ));
+    errors::guard(py, "Shape", || {
+        let shape = match kind {
+            "half_space" => Shape::half_space(vec3(params, "normal")?, real(params, "offset")?),
+            "sphere" => Shape::sphere(real(params, "radius")?),
+            "cuboid" => Shape::cuboid(vec3(params, "half_extents")?),
+            "capsule" => Shape::capsule(
+                vec3(params, "a")?,
+                vec3(params, "b")?,
+                real(params, "radius")?,
+            ),
+            "cylinder" => Shape::cylinder(real(params, "half_height")?, real(params, "radius")?),
+            "convex_hull" => {
+                Shape::convex_hull(&convert::vectors(&item(params, "points")?, "points")?)
             }
-            Shape::compound(parts)
-        }
-        other => return Err(convert::input(format!("unknown shape kind {other:?}"))),
-    };
-    shape
-        .map(|shape| PyShape { shape })
-        .map_err(|e| errors::shape(py, e))
+            "trimesh" => {
+                let vertices = convert::vectors(&item(params, "vertices")?, "vertices")?;
+                let (flat, _) =
+                    convert::indices(&item(params, "triangles")?, "triangles", Some(3))?;
+                let triangles: Vec<[usize; 3]> =
+                    flat.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+                Shape::trimesh(&vertices, &triangles)
+            }
+            "obj" => {
+                let path: std::path::PathBuf = item(params, "path")?.extract()?;
+                Shape::trimesh_from_obj(path)
+            }
+            "height_field" => {
+                let (data, shape) = convert::floats(&item(params, "heights")?, "heights")?;
+                let [rows, cols] = shape.as_slice() else {
+                    return Err(convert::shape_mismatch(
+                        "heights",
+                        "(rows, columns)",
+                        &shape,
+                    ));
+                };
+                let heights: Vec<Vec<Real>> = (0..*rows)
+                    .map(|i| data[i * cols..(i + 1) * cols].to_vec())
+                    .collect();
+                Shape::height_field(&heights, vec3(params, "scale")?)
+            }
+            "compound" => {
+                let mut parts = Vec::new();
+                for (i, part) in item(params, "parts")?.try_iter()?.enumerate() {
+                    let part = part?;
+                    let (shape, position, rotation): (
+                        Bound<'_, PyAny>,
+                        Bound<'_, PyAny>,
+                        Bound<'_, PyAny>,
+                    ) = part.extract().map_err(|_| {
+                        convert::input(format!("parts[{i}]: expected (shape, position, rotation)"))
+                    })?;
+                    let handle = handle(&shape)
+                        .ok_or_else(|| convert::input(format!("parts[{i}]: not a mote shape")))?;
+                    parts.push((
+                        convert::vector(&position, &format!("parts[{i}].position"))?,
+                        convert::vector(&rotation, &format!("parts[{i}].rotation"))?,
+                        handle,
+                    ));
+                }
+                Shape::compound(parts)
+            }
+            other => return Err(convert::input(format!("unknown shape kind {other:?}"))),
+        };
+        shape
+            .map(|shape| PyShape { shape })
+            .map_err(|e| errors::shape(py, e))
+    })
 }
 
 /// How a collider's surface responds to a particle that hits it (Rust's `Material`):

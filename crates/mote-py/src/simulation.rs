@@ -11,6 +11,7 @@ use crate::convert::{self, vectors_to_numpy};
 use crate::errors;
 use crate::integrators;
 use crate::scene::PyScene;
+use crate::signals::{self, SIGNAL_INTERVAL};
 
 /// The work of one or more steps: the engine's counters and timings [s].
 #[pyclass(name = "StepStats", module = "mote", frozen)]
@@ -209,9 +210,6 @@ impl PyState {
     }
 }
 
-/// How long a call runs in Rust before it takes the GIL back to check for signals (Ctrl-C).
-const SIGNAL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(50);
-
 /// The mechanical energy of a state [J], by kind (Rust's `Energy`): `kinetic`,
 /// `gravitational` (free particles only) and `spring`; `total()` and `scale()`.
 #[pyclass(name = "Energy", module = "mote", frozen)]
@@ -316,50 +314,52 @@ impl PySimulation {
         stability: &str,
         energy_guard: Option<Real>,
     ) -> PyResult<Self> {
-        let stability = match stability {
-            "warn" => "warn",
-            "refuse" => "refuse",
-            "ignore" => "ignore",
-            other => {
-                return Err(convert::input(format!(
-                    "stability: expected 'warn', 'refuse' or 'ignore', got {other:?}"
-                )));
+        errors::guard(py, "Simulation", || {
+            let stability = match stability {
+                "warn" => "warn",
+                "refuse" => "refuse",
+                "ignore" => "ignore",
+                other => {
+                    return Err(convert::input(format!(
+                        "stability: expected 'warn', 'refuse' or 'ignore', got {other:?}"
+                    )));
+                }
+            };
+            if let Some(f) = energy_guard {
+                if !(f.is_finite() && f > 1.0) {
+                    return Err(convert::input(format!(
+                        "energy_guard: must be finite and > 1, got {f}"
+                    )));
+                }
             }
-        };
-        if let Some(f) = energy_guard {
-            if !(f.is_finite() && f > 1.0) {
-                return Err(convert::input(format!(
-                    "energy_guard: must be finite and > 1, got {f}"
-                )));
-            }
-        }
-        let default;
-        let integrator = match integrator {
-            Some(i) => i,
-            None => {
-                default = "backward_euler".into_pyobject(py)?.into_any();
-                &default
-            }
-        };
-        let (spec, object) = integrators::resolve(integrator)?;
-        let scene = scene.borrow();
-        let ops = PyList::new(py, scene.ops.bind(py).iter())?.unbind();
-        let inner = scene.inner.clone();
-        // Preparing an implicit method builds its sparsity pattern and symbolic factorisation.
-        let mut sim = py.detach(|| Simulation::with_boxed(inner, spec.build()));
-        sim.set_stability_check(match stability {
-            "refuse" => mote_core::StabilityCheck::Refuse,
-            "warn" => mote_core::StabilityCheck::Collect,
-            _ => mote_core::StabilityCheck::Ignore,
-        });
-        sim.set_energy_guard(energy_guard);
-        Ok(PySimulation {
-            sim: Mutex::new(sim),
-            stepping: Mutex::new(None),
-            stability,
-            energy_guard,
-            ops,
-            integrator: object.unbind(),
+            let default;
+            let integrator = match integrator {
+                Some(i) => i,
+                None => {
+                    default = "backward_euler".into_pyobject(py)?.into_any();
+                    &default
+                }
+            };
+            let (spec, object) = integrators::resolve(integrator)?;
+            let scene = scene.borrow();
+            let ops = PyList::new(py, scene.ops.bind(py).iter())?.unbind();
+            let inner = scene.inner.clone();
+            // Preparing an implicit method builds its sparsity pattern and symbolic factorisation.
+            let mut sim = py.detach(|| Simulation::with_boxed(inner, spec.build()));
+            sim.set_stability_check(match stability {
+                "refuse" => mote_core::StabilityCheck::Refuse,
+                "warn" => mote_core::StabilityCheck::Collect,
+                _ => mote_core::StabilityCheck::Ignore,
+            });
+            sim.set_energy_guard(energy_guard);
+            Ok(PySimulation {
+                sim: Mutex::new(sim),
+                stepping: Mutex::new(None),
+                stability,
+                energy_guard,
+                ops,
+                integrator: object.unbind(),
+            })
         })
     }
 
@@ -429,19 +429,8 @@ impl PySimulation {
         let _stepping = Stepping::new(&self.stepping);
         let n = guard.state().particle_count();
         let sim = &mut *guard;
-        let mut interrupt = None;
-        let result = py.detach(|| {
-            let mut checked = std::time::Instant::now();
-            errors::catch_panic(|| {
-                sim.run_while(duration, dt, record_every, || {
-                    if checked.elapsed() < SIGNAL_INTERVAL {
-                        return true;
-                    }
-                    checked = std::time::Instant::now();
-                    interrupt = Python::attach(|py| py.check_signals().err());
-                    interrupt.is_none()
-                })
-            })
+        let (result, interrupt) = signals::interruptible(py, |keep_going| {
+            errors::catch_panic(|| sim.run_while(duration, dt, record_every, keep_going))
         });
         self.warn(py, &mut guard)?;
         let result = result.map_err(|panic| errors::internal(py, "Simulation.run", panic))?;
@@ -477,9 +466,11 @@ impl PySimulation {
     /// ones); estimated once, from the fastest oscillation of the initial state.
     #[getter]
     fn stable_dt(&self, py: Python<'_>) -> PyResult<Real> {
-        let mut sim = self.lock(py)?;
-        let sim = &mut *sim;
-        Ok(py.detach(|| sim.stable_dt()))
+        errors::guard(py, "Simulation.stable_dt", || {
+            let mut sim = self.lock(py)?;
+            let sim = &mut *sim;
+            Ok(py.detach(|| sim.stable_dt()))
+        })
     }
 
     /// Current time [s].
@@ -507,20 +498,26 @@ impl PySimulation {
 
     /// Replaces the current state (from `state()` or a `mote.State`).
     fn set_state(&self, py: Python<'_>, state: &Bound<'_, PyState>) -> PyResult<()> {
-        let state = state.get().to_core();
-        self.lock(py)?
-            .set_state(state)
-            .map_err(|e| errors::step(py, e))
+        errors::guard(py, "Simulation.set_state", || {
+            let state = state.get().to_core();
+            self.lock(py)?
+                .set_state(state)
+                .map_err(|e| errors::step(py, e))
+        })
     }
 
     /// Energy of the current state [J], by kind.
     fn energy(&self, py: Python<'_>) -> PyResult<PyEnergy> {
-        Ok(PyEnergy(self.lock(py)?.energy()))
+        errors::guard(py, "Simulation.energy", || {
+            Ok(PyEnergy(self.lock(py)?.energy()))
+        })
     }
 
     /// Total linear momentum (3,) [kg m/s].
     fn momentum<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        Ok(convert::vector_to_numpy(py, &self.lock(py)?.momentum()))
+        errors::guard(py, "Simulation.momentum", || {
+            Ok(convert::vector_to_numpy(py, &self.lock(py)?.momentum()))
+        })
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
@@ -538,16 +535,18 @@ impl PySimulation {
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        let rebuild = py.import("mote._mote")?.getattr("_simulation_from")?;
-        let ops = PyList::new(py, self.ops.bind(py).iter())?;
-        let args = (
-            ops,
-            self.integrator.clone_ref(py),
-            self.state(py)?,
-            self.stability,
-            self.energy_guard,
-        );
-        (rebuild, args).into_pyobject(py)
+        errors::guard(py, "Simulation.__reduce__", || {
+            let rebuild = py.import("mote._mote")?.getattr("_simulation_from")?;
+            let ops = PyList::new(py, self.ops.bind(py).iter())?;
+            let args = (
+                ops,
+                self.integrator.clone_ref(py),
+                self.state(py)?,
+                self.stability,
+                self.energy_guard,
+            );
+            (rebuild, args).into_pyobject(py)
+        })
     }
 
     fn __copy__(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {

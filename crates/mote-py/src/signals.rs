@@ -1,0 +1,42 @@
+//! Long calls that Ctrl-C can stop: work runs without the GIL, and a timer thread marks every
+//! [`SIGNAL_INTERVAL`] a moment to take the GIL back and check for signals.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use pyo3::prelude::*;
+
+/// How often a long call checks for signals.
+pub const SIGNAL_INTERVAL: Duration = Duration::from_millis(50);
+
+/// Runs `work` without the GIL, handing it a `keep_going` check that costs one atomic load,
+/// except every [`SIGNAL_INTERVAL`] when it takes the GIL to check for signals and says no if
+/// one raised. Returns `work`'s result and the signal's exception, if any.
+pub fn interruptible<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce(&mut dyn FnMut() -> bool) -> T + Send,
+) -> (T, Option<PyErr>) {
+    let due = AtomicBool::new(false);
+    let done = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        let timer = scope.spawn(|| {
+            while !done.load(Ordering::Acquire) {
+                std::thread::park_timeout(SIGNAL_INTERVAL);
+                due.store(true, Ordering::Release);
+            }
+        });
+        let mut interrupt = None;
+        let result = py.detach(|| {
+            work(&mut || {
+                if !due.swap(false, Ordering::AcqRel) {
+                    return true;
+                }
+                interrupt = Python::attach(|py| py.check_signals().err());
+                interrupt.is_none()
+            })
+        });
+        done.store(true, Ordering::Release);
+        timer.thread().unpark();
+        (result, interrupt)
+    })
+}
