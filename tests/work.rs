@@ -149,23 +149,27 @@ fn conjugate_gradients_and_cholesky_give_the_same_step() {
 }
 
 #[cfg(all(feature = "implicit", feature = "collision"))]
-/// A scene without colliders makes no collision query; with one, every free particle makes
-/// one query per step and collider while nothing is hit (pinned particles none).
+/// A scene without colliders makes no collision query; nor does one with a static ground
+/// plane nothing reaches (a particle on its outer side at both ends of the step is skipped
+/// by one plane test); with a moving floor, every free particle makes one query per step
+/// while nothing is hit (pinned particles none).
 #[test]
 fn collision_queries_only_with_colliders() {
     let scene = problems::cloth(10, 1e3).unwrap();
     let free = 100 - 2;
+    let floor = || mote::Collider::new(mote::Shape::half_space(Vec3::y(), -1.0).unwrap());
     for name in ["symplectic_euler", "backward_euler"] {
         let (a, _) = first_two_steps(scene.clone(), name);
         assert_eq!((a.time_of_impact_queries, a.contacts), (0, 0), "{name}");
         let mut with_floor = scene.clone();
-        with_floor
-            .add_collider(mote::Collider::new(
-                mote::Shape::half_space(Vec3::y(), -1.0).unwrap(),
-            ))
-            .unwrap();
+        with_floor.add_collider(floor()).unwrap();
         let (b, _) = first_two_steps(with_floor, name);
-        assert_eq!((b.time_of_impact_queries, b.contacts), (free, 0), "{name}");
+        assert_eq!((b.time_of_impact_queries, b.contacts), (0, 0), "{name}");
+        let mut with_moving_floor = scene.clone();
+        let sinking = floor().moving(Vec3::new(0.0, -1.0, 0.0), Vec3::zeros());
+        with_moving_floor.add_collider(sinking).unwrap();
+        let (c, _) = first_two_steps(with_moving_floor, name);
+        assert_eq!((c.time_of_impact_queries, c.contacts), (free, 0), "{name}");
     }
 }
 

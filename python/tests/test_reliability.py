@@ -2,6 +2,7 @@
 shapes parry cannot query are refused, never a panic, a hang or an abort."""
 
 import os
+import pickle
 import signal
 import threading
 
@@ -278,3 +279,24 @@ def test_a_callback_exception_propagates_from_every_evaluation_of_a_step(integra
         assert info.value.args == (failing,)
         assert sim.step_count == 0
         np.testing.assert_array_equal(sim.positions, before)
+
+
+def test_one_and_two_threads_give_the_same_bits_and_pickle():
+    def run(threads):
+        scene = problems.cloth(150, 1e3)  # 22,500 particles: enough to step on two threads
+        scene.add_collider(mote.HalfSpace((0.0, 1.0, 0.0), 1.0 - 2e-8))
+        sim = mote.Simulation(scene, "symplectic_euler", threads=threads)
+        sim.advance(5e-6, 10)
+        return sim
+
+    one, two = run(1), run(2)
+    assert (one.threads, two.threads) == (1, 2)
+    np.testing.assert_array_equal(one.positions, two.positions)
+    np.testing.assert_array_equal(one.velocities, two.velocities)
+    again = pickle.loads(pickle.dumps(two))
+    assert again.threads == 2
+    again.advance(5e-6, 10)
+    two.advance(5e-6, 10)
+    np.testing.assert_array_equal(again.positions, two.positions)
+    with pytest.raises(mote.InputError, match="threads"):
+        mote.Simulation(problems.cloth(3, 1e3), threads=0)

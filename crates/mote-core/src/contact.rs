@@ -4,6 +4,8 @@
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
@@ -36,6 +38,9 @@ pub(crate) struct CollisionPass {
     bounded: Vec<usize>,
     boxes: Vec<Aabb>,
     bvh: Option<Bvh>,
+    /// Every collider is a static half-space: a particle on the outer side of each at both
+    /// ends of its step is skipped with one test per plane.
+    planes_only: bool,
 }
 
 /// The earliest hit along a particle's motion.
@@ -104,6 +109,17 @@ impl CollisionPass {
         }
         self.bvh = (self.bounded.len() > BVH_THRESHOLD)
             .then(|| Bvh::from_leaves(BvhBuildStrategy::Binned, &self.boxes));
+        self.planes_only = self.planes.iter().all(Option::is_some);
+    }
+
+    /// Whether a particle of radius `r` moving from `x0` to `x1` stays on the outer side of
+    /// every static half-space: then [`CollisionPass::cast`] finds no hit in any.
+    #[inline(always)]
+    fn clear_of_planes(&self, x0: &Vec3, x1: &Vec3, r: Real) -> bool {
+        self.planes
+            .iter()
+            .flatten()
+            .all(|(n, offset)| n.dot(x0) - offset - r >= 0.0 && n.dot(x1) - offset - r >= 0.0)
     }
 
     /// Calls `f` with every collider whose box meets `aabb`, and every kinematic or unbounded one.
@@ -327,6 +343,14 @@ fn apply_friction(vt: &Vec3, mu: Real, dvn: Real) -> Vec3 {
     vt * (1.0 - mu * dvn / speed).max(0.0)
 }
 
+/// Particles from which the collision pass runs on the rayon threads, in chunks of
+/// [`CHUNK`] (each particle's response depends on it alone, so the result does not depend on
+/// the threads).
+const PARALLEL_MIN: usize = 20_000;
+
+/// Particles per parallel chunk of the collision pass.
+const CHUNK: usize = 4096;
+
 /// Resolves the collisions of the step `state -> out` of length `dt`; returns whether any
 /// particle was changed.
 pub(crate) fn resolve(
@@ -339,28 +363,54 @@ pub(crate) fn resolve(
 ) -> bool {
     let started = Instant::now();
     let (x, v) = (state.positions(), state.velocities());
-    let inv = scene.inverse_masses();
     let t0 = state.time();
-    let mut touched = false;
     let (xo, vo) = out.parts_mut();
-    for i in 0..x.len() {
-        if inv[i] == 0.0 {
-            continue;
+    // Particles `offset..` of the chunk `(xo, vo)`: whether any changed, and the counters.
+    let chunk = |offset: usize, xo: &mut [Vec3], vo: &mut [Vec3]| {
+        let inv = scene.inverse_masses();
+        let mut stats = StepStats::default();
+        let mut touched = false;
+        for (k, (xo, vo)) in xo.iter_mut().zip(vo.iter_mut()).enumerate() {
+            let i = offset + k;
+            if inv[i] == 0.0 {
+                continue;
+            }
+            let r = scene.radius(i);
+            if pass.planes_only && pass.clear_of_planes(&x[i], xo, r) {
+                continue;
+            }
+            let motion = Motion {
+                x0: x[i],
+                v0: v[i],
+                x1: *xo,
+                v1: *vo,
+            };
+            if let Some(m) = pass.resolve_particle(motion, r, t0, dt, &mut stats) {
+                *xo = m.x1;
+                *vo = m.v1;
+                touched = true;
+            }
         }
-        let r = scene.radius(i);
-        let motion = Motion {
-            x0: x[i],
-            v0: v[i],
-            x1: xo[i],
-            v1: vo[i],
-        };
-        if let Some(m) = pass.resolve_particle(motion, r, t0, dt, stats) {
-            xo[i] = m.x1;
-            vo[i] = m.v1;
-            touched = true;
-        }
-    }
-    stats.collision_time += started.elapsed();
+        (touched, stats)
+    };
+    let (touched, work) = if x.len() >= PARALLEL_MIN && rayon::current_num_threads() > 1 {
+        xo.par_chunks_mut(CHUNK)
+            .zip(vo.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (xo, vo))| chunk(c * CHUNK, xo, vo))
+            .reduce(
+                || (false, StepStats::default()),
+                |(a, mut sa), (b, sb)| {
+                    sa += sb;
+                    (a || b, sa)
+                },
+            )
+    } else {
+        chunk(0, xo, vo)
+    };
+    let time = stats.collision_time;
+    *stats += work;
+    stats.collision_time = time + started.elapsed();
     touched
 }
 

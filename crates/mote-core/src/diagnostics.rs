@@ -54,7 +54,7 @@ pub fn energy(scene: &Scene, state: &State) -> Energy {
         }
     }
     for link in scene.links() {
-        e.spring += spring::potential(link, (x[link.a] - x[link.b]).norm());
+        e.spring += spring::potential(link, (x[link.a()] - x[link.b()]).norm());
     }
     e
 }

@@ -71,6 +71,14 @@ pub enum SceneError {
         /// Number of particles in the scene.
         particle_count: usize,
     },
+    /// More particles than a scene holds (spring endpoints are stored in 32 bits).
+    #[error("particles: a scene holds at most {max} particles, {count} were asked for")]
+    TooManyParticles {
+        /// Particles the scene would have had.
+        count: usize,
+        /// The most it can hold.
+        max: usize,
+    },
     /// A spring joins a particle to itself.
     #[error("springs[{spring}]: joins particle {particle} to itself")]
     SpringToItself {

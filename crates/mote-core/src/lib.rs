@@ -15,7 +15,8 @@
 //! 8  simulation                              scene + state + integrator, stepped
 //! 7  stability                               stable_dt, the frequency estimate
 //! 6  integrate/                              Integrator, the registry, the total force,
-//!                                            explicit methods, implicit driver, newton/
+//!                                            the fused force sweep (threads), explicit
+//!                                            methods, implicit driver, newton/
 //! 5  diagnostics  contact  problems          energy and momentum; the collision pass (built
 //!                                            when an integrator is prepared); ready-made
 //!                                            scenes

@@ -93,7 +93,10 @@ fn cloth_grid(n: usize, stiffness: Real, damping: Real, pinned: bool) -> Result<
     let mut springs = Vec::with_capacity(6 * n * n);
     for i in 0..n {
         for j in 0..n {
-            let mut link = |a, b| springs.push(Spring::new(a, b, stiffness).with_damping(damping));
+            let mut link = |a: usize, b: usize| {
+                let (a, b) = (a.min(b), a.max(b));
+                springs.push(Spring::new(a, b, stiffness).with_damping(damping))
+            };
             if i + 1 < n {
                 link(id(i, j), id(i + 1, j));
             }
@@ -112,6 +115,8 @@ fn cloth_grid(n: usize, stiffness: Real, damping: Real, pinned: bool) -> Result<
             }
         }
     }
+    // Sorted by endpoints, the order a sweep over the particles wants (`Scene::order_springs`).
+    springs.sort_by_key(|s| (s.a, s.b));
     scene.add_springs(springs)?;
     Ok(scene)
 }

@@ -8,7 +8,7 @@ use std::sync::Arc;
 #[cfg(feature = "collision")]
 use crate::collision::Collider;
 use crate::error::{Quantity, SceneError};
-use crate::forces::spring::Link;
+use crate::forces::spring::{Link, MAX_PARTICLES};
 use crate::forces::{Coupling, Force};
 use crate::math::{Real, Vec3};
 use crate::state::State;
@@ -140,6 +140,9 @@ pub(crate) struct Layout {
     colliders: usize,
 }
 
+/// In [`Scene`]'s stored spring indices: the spring's endpoints were swapped when ordered.
+const SWAPPED: u32 = 1 << 31;
+
 /// The static description of a particle system.
 ///
 /// ```
@@ -162,8 +165,12 @@ pub struct Scene {
     mass: Vec<Real>,
     inv_mass: Vec<Real>,
     links: Vec<Link>,
+    /// When the springs were reordered for locality ([`Scene::order_springs`]): for each
+    /// stored spring, its index as added, with [`SWAPPED`] set when its endpoints were
+    /// swapped. Empty while they are stored as added.
+    spring_ids: Vec<u32>,
     forces: Vec<Arc<dyn Force>>,
-    /// Per particle: its own collision radius, if it has one.
+    /// Per particle: its own collision radius, if it has one (empty while none has).
     own_radius: Vec<Option<Real>>,
     /// Collision radius of particles without their own.
     default_radius: Real,
@@ -190,6 +197,7 @@ impl Scene {
             mass: Vec::new(),
             inv_mass: Vec::new(),
             links: Vec::new(),
+            spring_ids: Vec::new(),
             forces: Vec::new(),
             own_radius: Vec::new(),
             default_radius: 0.0,
@@ -236,6 +244,13 @@ impl Scene {
     ) -> Result<std::ops::Range<usize>, SceneError> {
         let start = self.x0.len();
         let particles: Vec<Particle> = particles.into_iter().collect();
+        let count = start + particles.len();
+        if count > MAX_PARTICLES {
+            return Err(SceneError::TooManyParticles {
+                count,
+                max: MAX_PARTICLES,
+            });
+        }
         for (offset, p) in particles.iter().enumerate() {
             let particle = start + offset;
             // The inverse mass must be finite too: below ~1e-308 kg it is not.
@@ -259,13 +274,19 @@ impl Scene {
                 }
             }
         }
+        if self.own_radius.is_empty() && particles.iter().any(|p| p.radius.is_some()) {
+            self.own_radius.resize(start, None);
+        }
+        let radii = !self.own_radius.is_empty();
         for p in &particles {
             self.x0.push(p.position);
             self.v0.push(p.velocity);
             self.mass.push(p.mass);
             self.inv_mass
                 .push(if p.pinned { 0.0 } else { 1.0 / p.mass });
-            self.own_radius.push(p.radius);
+            if radii {
+                self.own_radius.push(p.radius);
+            }
             self.free += usize::from(!p.pinned);
         }
         Ok(start..self.x0.len())
@@ -334,13 +355,11 @@ impl Scene {
                     damping: s.damping,
                 });
             }
-            links.push(Link {
-                a: s.a,
-                b: s.b,
-                k: s.stiffness,
-                l,
-                c: s.damping,
-            });
+            links.push(Link::new(s.a, s.b, s.stiffness, l, s.damping));
+        }
+        if !self.spring_ids.is_empty() {
+            self.spring_ids
+                .extend((start..start + links.len()).map(|i| i as u32));
         }
         self.links.extend(links);
         Ok(start..self.links.len())
@@ -422,7 +441,11 @@ impl Scene {
 
     /// The collision radius of particle `i` \[m\] (0: a point).
     pub fn radius(&self, i: usize) -> Real {
-        self.own_radius[i].unwrap_or(self.default_radius)
+        self.own_radius
+            .get(i)
+            .copied()
+            .flatten()
+            .unwrap_or(self.default_radius)
     }
 
     fn check_particle(&self, particle: usize) -> Result<(), SceneError> {
@@ -481,15 +504,74 @@ impl Scene {
         self.inv_mass[particle] == 0.0
     }
 
-    /// The springs, with their rest lengths resolved.
+    /// The springs, in the order they were added, with their rest lengths resolved. The
+    /// stiffness is `(k/l) l` (the Hooke constant `k/l` is what is stored and used), so it can
+    /// differ from the one given in its last bit.
     pub fn springs(&self) -> impl ExactSizeIterator<Item = Spring> + '_ {
-        self.links.iter().map(|l| Spring {
-            a: l.a,
-            b: l.b,
-            stiffness: l.k,
-            damping: l.c,
-            rest_length: Some(l.l),
+        let as_added: Vec<(usize, bool)> = if self.spring_ids.is_empty() {
+            Vec::new()
+        } else {
+            let mut stored = vec![(0, false); self.links.len()];
+            for (k, &id) in self.spring_ids.iter().enumerate() {
+                stored[(id & !SWAPPED) as usize] = (k, id & SWAPPED != 0);
+            }
+            stored
+        };
+        (0..self.links.len()).map(move |i| {
+            let (k, swapped) = as_added.get(i).copied().unwrap_or((i, false));
+            let l = &self.links[k];
+            let (a, b) = if swapped {
+                (l.b(), l.a())
+            } else {
+                (l.a(), l.b())
+            };
+            Spring {
+                a,
+                b,
+                stiffness: l.stiffness(),
+                damping: l.c,
+                rest_length: Some(l.l),
+            }
         })
+    }
+
+    /// Stores the springs sorted by their endpoints, each with its lower endpoint first, so
+    /// that a sweep over the particles in order meets each particle's springs together and
+    /// finishes its force before moving on (see `forces::sweep`). [`Scene::springs`] still
+    /// lists them as added. Also gives back the memory the scene's growth reserved.
+    pub(crate) fn order_springs(&mut self) {
+        let sorted = |links: &[Link]| {
+            links
+                .windows(2)
+                .all(|w| (w[0].a(), w[0].b()) <= (w[1].a(), w[1].b()))
+                && links.iter().all(|l| l.a() < l.b())
+        };
+        if !sorted(&self.links) && self.links.len() < SWAPPED as usize {
+            let mut ids: Vec<u32> = if self.spring_ids.is_empty() {
+                (0..self.links.len() as u32).collect()
+            } else {
+                std::mem::take(&mut self.spring_ids)
+            };
+            for (link, id) in self.links.iter_mut().zip(&mut ids) {
+                if link.a() > link.b() {
+                    *link = link.ordered();
+                    *id ^= SWAPPED;
+                }
+            }
+            let mut order: Vec<u32> = (0..self.links.len() as u32).collect();
+            order.sort_by_key(|&k| {
+                let l = &self.links[k as usize];
+                (l.a(), l.b())
+            });
+            self.links = order.iter().map(|&k| self.links[k as usize]).collect();
+            self.spring_ids = order.iter().map(|&k| ids[k as usize]).collect();
+        }
+        self.x0.shrink_to_fit();
+        self.v0.shrink_to_fit();
+        self.mass.shrink_to_fit();
+        self.inv_mass.shrink_to_fit();
+        self.own_radius.shrink_to_fit();
+        self.links.shrink_to_fit();
     }
 
     pub(crate) fn links(&self) -> &[Link] {

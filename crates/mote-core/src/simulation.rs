@@ -119,6 +119,9 @@ pub struct Simulation {
     /// The warning [`StabilityCheck::Collect`] kept, until taken.
     warning: Option<StepError>,
     energy_guard: Option<Real>,
+    /// The threads steps run on, when set ([`Simulation::set_threads`]); otherwise rayon's
+    /// global pool (`RAYON_NUM_THREADS`, or one thread per core).
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     state: State,
     next: State,
     integrator: Box<dyn Integrator>,
@@ -132,7 +135,8 @@ impl Simulation {
     }
 
     /// As [`Simulation::new`], with an integrator chosen at run time.
-    pub fn with_boxed(scene: Scene, mut integrator: Box<dyn Integrator>) -> Self {
+    pub fn with_boxed(mut scene: Scene, mut integrator: Box<dyn Integrator>) -> Self {
+        scene.order_springs();
         integrator.prepare(&scene);
         let state = scene.initial_state();
         Simulation {
@@ -141,6 +145,7 @@ impl Simulation {
             warned: false,
             warning: None,
             energy_guard: None,
+            pool: None,
             next: state.clone(),
             state,
             scene,
@@ -170,9 +175,12 @@ impl Simulation {
                 _ => {}
             }
         }
-        let stats = self
-            .integrator
-            .step(&self.scene, &self.state, &mut self.next, dt)?;
+        let (scene, state, next) = (&self.scene, &self.state, &mut self.next);
+        let integrator = &mut self.integrator;
+        let stats = match &self.pool {
+            Some(pool) => pool.install(|| integrator.step(scene, state, next, dt)),
+            None => integrator.step(scene, state, next, dt),
+        }?;
         if let Some(factor) = self.energy_guard {
             let before = diagnostics::energy(&self.scene, &self.state).scale();
             let after = diagnostics::energy(&self.scene, &self.next).scale();
@@ -215,6 +223,51 @@ impl Simulation {
     /// guard off (the default). Not checked from a state of zero energy.
     pub fn set_energy_guard(&mut self, factor: Option<Real>) {
         self.energy_guard = factor;
+    }
+
+    /// Runs the steps on `threads` threads of their own (`None`: rayon's global pool, sized
+    /// by `RAYON_NUM_THREADS` or the cores). The results are the same, bit for bit, for any
+    /// number of threads; scenes of fewer than 20,000 particles step on one thread anyway.
+    ///
+    /// ```
+    /// use mote_core::{Simulation, SymplecticEuler, problems};
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let mut one = Simulation::new(problems::cloth(150, 1e3)?, SymplecticEuler::new());
+    /// let mut two = Simulation::new(problems::cloth(150, 1e3)?, SymplecticEuler::new());
+    /// one.set_threads(Some(1))?;
+    /// two.set_threads(Some(2))?;
+    /// one.advance(1e-5, 3)?;
+    /// two.advance(1e-5, 3)?;
+    /// assert_eq!(one.state().positions(), two.state().positions());
+    /// # Ok(()) }
+    /// ```
+    pub fn set_threads(&mut self, threads: Option<usize>) -> Result<(), StepError> {
+        self.pool = match threads {
+            None => None,
+            Some(0) => {
+                return Err(StepError::InvalidRun {
+                    parameter: "threads",
+                    value: 0.0,
+                });
+            }
+            Some(n) => Some(std::sync::Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|_| StepError::InvalidRun {
+                        parameter: "threads",
+                        value: n as Real,
+                    })?,
+            )),
+        };
+        Ok(())
+    }
+
+    /// The threads steps run on: the number set, or the global pool's.
+    pub fn threads(&self) -> usize {
+        self.pool
+            .as_ref()
+            .map_or_else(rayon::current_num_threads, |p| p.current_num_threads())
     }
 
     /// Takes `steps` steps of `dt` \[s\] and returns their statistics added up. On error the

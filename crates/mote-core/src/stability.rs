@@ -61,16 +61,16 @@ pub fn frequency_estimate(scene: &Scene, state: &State) -> FrequencyEstimate {
     let mut blocks = Vec::with_capacity(scene.spring_count());
     let mut rows = vec![0.0; n];
     for link in scene.links() {
-        let d = x[link.a] - x[link.b];
+        let d = x[link.a()] - x[link.b()];
         let len = d.norm();
         let block = if len > 0.0 {
             spring::stiffness(link, &(d / len), len, true)
         } else {
-            Mat3::identity() * (link.k / link.l)
+            Mat3::identity() * link.hooke
         };
         let r = row_norm(&block);
-        rows[link.a] += 2.0 * r;
-        rows[link.b] += 2.0 * r;
+        rows[link.a()] += 2.0 * r;
+        rows[link.b()] += 2.0 * r;
         blocks.push(block);
     }
     let bound = (0..n).map(|i| rows[i] * inv[i]).fold(0.0, Real::max);
@@ -97,9 +97,9 @@ pub fn frequency_estimate(scene: &Scene, state: &State) -> FrequencyEstimate {
     for _ in 0..POWER_ITERATIONS {
         kq.fill(Vec3::zeros());
         for (link, block) in scene.links().iter().zip(&blocks) {
-            let f = block * (q[link.a] - q[link.b]);
-            kq[link.a] += f;
-            kq[link.b] -= f;
+            let f = block * (q[link.a()] - q[link.b()]);
+            kq[link.a()] += f;
+            kq[link.b()] -= f;
         }
         // Rayleigh quotient q^T K q / q^T M q, then q <- M^-1 K q.
         let (mut num, mut den) = (0.0, 0.0);

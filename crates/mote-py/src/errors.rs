@@ -50,7 +50,9 @@ pub fn guard<T>(
 /// as `InternalError` naming `call`, not as pyo3's `PanicException`.
 #[pyfunction]
 pub fn _panic_in(py: Python<'_>, call: String) -> PyResult<()> {
-    guard(py, "_panic_in", || panic!("a panic raised on purpose in {call}"))
+    guard(py, "_panic_in", || {
+        panic!("a panic raised on purpose in {call}")
+    })
 }
 
 /// `InputError` (a bad argument shape, dtype or value before it reaches the engine).
@@ -112,6 +114,9 @@ pub fn scene(py: Python<'_>, e: SceneError) -> PyErr {
             ("particle", v(particle)),
             ("particle_count", v(particle_count)),
         ],
+        SceneError::TooManyParticles { count, max } => {
+            vec![("count", v(count)), ("max", v(max))]
+        }
         SceneError::SpringToItself { spring, particle } => {
             vec![("spring", v(spring)), ("particle", v(particle))]
         }

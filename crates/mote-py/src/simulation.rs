@@ -294,6 +294,8 @@ pub struct PySimulation {
     /// "warn", "refuse" or "ignore".
     stability: &'static str,
     energy_guard: Option<Real>,
+    /// The threads asked for (`None`: rayon's global pool).
+    threads: Option<usize>,
     /// The scene's recorded calls (for pickling) and the integrator object.
     ops: Py<PyList>,
     integrator: Py<PyAny>,
@@ -304,15 +306,17 @@ impl PySimulation {
     /// `stability`: what a step above the explicit integrator's stable step does, "warn"
     /// (a `mote.StabilityWarning`, once), "refuse" (`mote.StabilityError`) or "ignore".
     /// `energy_guard`: stop with `DivergenceError` when the energy grows by more than this
-    /// factor in one step.
+    /// factor in one step. `threads`: the threads steps run on (default: `RAYON_NUM_THREADS`
+    /// or one per core); the results are the same, bit for bit, for any number.
     #[new]
-    #[pyo3(signature = (scene, integrator = None, *, stability = "warn", energy_guard = None))]
+    #[pyo3(signature = (scene, integrator = None, *, stability = "warn", energy_guard = None, threads = None))]
     fn new(
         py: Python<'_>,
         scene: &Bound<'_, PyScene>,
         integrator: Option<&Bound<'_, PyAny>>,
         stability: &str,
         energy_guard: Option<Real>,
+        threads: Option<usize>,
     ) -> PyResult<Self> {
         errors::guard(py, "Simulation", || {
             let stability = match stability {
@@ -352,11 +356,13 @@ impl PySimulation {
                 _ => mote_core::StabilityCheck::Ignore,
             });
             sim.set_energy_guard(energy_guard);
+            sim.set_threads(threads).map_err(|e| errors::step(py, e))?;
             Ok(PySimulation {
                 sim: Mutex::new(sim),
                 stepping: Mutex::new(None),
                 stability,
                 energy_guard,
+                threads,
                 ops,
                 integrator: object.unbind(),
             })
@@ -485,6 +491,12 @@ impl PySimulation {
         Ok(self.lock(py)?.state().step())
     }
 
+    /// The threads steps run on.
+    #[getter]
+    fn threads(&self, py: Python<'_>) -> PyResult<usize> {
+        Ok(self.lock(py)?.threads())
+    }
+
     /// The integrator object.
     #[getter]
     fn integrator(&self, py: Python<'_>) -> Py<PyAny> {
@@ -544,6 +556,7 @@ impl PySimulation {
                 self.state(py)?,
                 self.stability,
                 self.energy_guard,
+                self.threads,
             );
             (rebuild, args).into_pyobject(py)
         })
@@ -614,7 +627,7 @@ impl PySimulation {
 
 /// Rebuilds a simulation from its scene's recorded calls, integrator and state (pickling).
 #[pyfunction]
-#[pyo3(signature = (ops, integrator, state, stability = "warn", energy_guard = None))]
+#[pyo3(signature = (ops, integrator, state, stability = "warn", energy_guard = None, threads = None))]
 pub fn _simulation_from(
     py: Python<'_>,
     ops: &Bound<'_, PyList>,
@@ -622,6 +635,7 @@ pub fn _simulation_from(
     state: &Bound<'_, PyState>,
     stability: &str,
     energy_guard: Option<Real>,
+    threads: Option<usize>,
 ) -> PyResult<PySimulation> {
     let scene = crate::scene::_scene_from_ops(py, ops)?;
     let sim = PySimulation::new(
@@ -630,6 +644,7 @@ pub fn _simulation_from(
         Some(integrator),
         stability,
         energy_guard,
+        threads,
     )?;
     sim.set_state(py, state)?;
     Ok(sim)

@@ -2,18 +2,68 @@
 
 use crate::math::{Mat3, Real, Vec3, outer};
 
-/// A spring as stored in a scene: endpoints and resolved parameters.
+/// A spring as stored in a scene, 32 bytes: endpoints and resolved parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Link {
-    pub a: usize,
-    pub b: usize,
-    /// `k` [N per unit strain].
-    pub k: Real,
+    a: u32,
+    b: u32,
+    /// The Hooke constant `k/l` \[N/m\] (`k` in N per unit strain).
+    pub hooke: Real,
     /// `l` \[m\].
     pub l: Real,
     /// `c` [N s/m].
     pub c: Real,
 }
+
+impl Link {
+    /// The spring between particles `a` and `b` (each below [`MAX_PARTICLES`]) of stiffness
+    /// `k` [N per unit strain], rest length `l` \[m\] and damping `c` [N s/m].
+    pub(crate) fn new(a: usize, b: usize, k: Real, l: Real, c: Real) -> Self {
+        debug_assert!(a < MAX_PARTICLES && b < MAX_PARTICLES);
+        Link {
+            a: a as u32,
+            b: b as u32,
+            hooke: k / l,
+            l,
+            c,
+        }
+    }
+
+    /// Its first particle.
+    #[inline(always)]
+    pub(crate) fn a(&self) -> usize {
+        self.a as usize
+    }
+
+    /// Its second particle.
+    #[inline(always)]
+    pub(crate) fn b(&self) -> usize {
+        self.b as usize
+    }
+
+    /// Its stiffness `k = (k/l) l` [N per unit strain] (to rounding: the Hooke constant is
+    /// what is stored).
+    pub(crate) fn stiffness(&self) -> Real {
+        self.hooke * self.l
+    }
+
+    /// The same spring with its endpoints in increasing order (the force on each endpoint is
+    /// the same, bit for bit).
+    pub(crate) fn ordered(self) -> Self {
+        if self.a <= self.b {
+            self
+        } else {
+            Link {
+                a: self.b,
+                b: self.a,
+                ..self
+            }
+        }
+    }
+}
+
+/// Particles a scene can hold: spring endpoints are stored in 32 bits.
+pub(crate) const MAX_PARTICLES: usize = u32::MAX as usize;
 
 /// A spring evaluated at one configuration.
 pub(crate) struct SpringEval {
@@ -35,11 +85,24 @@ pub(crate) fn eval(link: &Link, xa: &Vec3, xb: &Vec3) -> Option<SpringEval> {
     if len > 0.0 {
         let u = d / len;
         // -k (|d|/l - 1) u, written with (|d| - l) to keep the digits of a small strain.
-        let f_elastic = u * (-(link.k / link.l) * (len - link.l));
+        let f_elastic = u * (-link.hooke * (len - link.l));
         Some(SpringEval { u, len, f_elastic })
     } else {
         None
     }
+}
+
+/// The force on `a` of spring `link` at positions `xa, xb` and velocities `va, vb` (its
+/// negative acts on `b`), or `None` while the endpoints coincide.
+#[inline(always)]
+pub(crate) fn force(link: &Link, xa: &Vec3, xb: &Vec3, va: &Vec3, vb: &Vec3) -> Option<Vec3> {
+    eval(link, xa, xb).map(|s| {
+        let mut fa = s.f_elastic;
+        if link.c > 0.0 {
+            fa += damper_force(link, &s.u, &(va - vb));
+        }
+        fa
+    })
 }
 
 /// Damper force on `a` \[N\] along `u`: `-c (v_rel . u) u`.
@@ -52,7 +115,7 @@ pub(crate) fn damper_force(link: &Link, u: &Vec3, v_rel: &Vec3) -> Vec3 {
 #[inline(always)]
 pub(crate) fn potential(link: &Link, len: Real) -> Real {
     let stretch = len - link.l;
-    0.5 * link.k / link.l * stretch * stretch
+    0.5 * link.hooke * stretch * stretch
 }
 
 /// The spring's stiffness block `K = -df_a/dx_a` [N/m]:
@@ -66,7 +129,7 @@ pub(crate) fn stiffness(link: &Link, u: &Vec3, len: Real, project: bool) -> Mat3
 /// The tension `(k/l) (|d| - l)` \[N\] of the spring at length `len` (negative when compressed).
 #[inline(always)]
 pub(crate) fn tension(link: &Link, len: Real) -> Real {
-    link.k / link.l * (len - link.l)
+    link.hooke * (len - link.l)
 }
 
 /// The stiffness block with the transverse (geometric) term taken at the tension `tension`
@@ -82,7 +145,7 @@ pub(crate) fn stiffness_at_tension(
 ) -> Mat3 {
     let uu = outer(u);
     let transverse = if project { tension.max(0.0) } else { tension } / len;
-    uu * (link.k / link.l) + (Mat3::identity() - uu) * transverse
+    uu * link.hooke + (Mat3::identity() - uu) * transverse
 }
 
 /// `G delta` for the symmetric part `G` of `-h^2 d f_a/d x_a` of the damper force

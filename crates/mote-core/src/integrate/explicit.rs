@@ -1,13 +1,15 @@
 //! Explicit methods: each step evaluates forces a fixed number of times and does no solve.
 
 use crate::error::StepError;
+
 use crate::math::{Real, Vec3};
 use crate::scene::Scene;
 use crate::state::State;
 use crate::stats::StepStats;
 
 use super::forces::{self, force_failure};
-use super::{Integrator, Prepared, check_step, finish_step, next_stamp};
+use super::sweep::{Sink, Sweep};
+use super::{Integrator, Prepared, check_step, finish_step, finish_swept, next_stamp};
 
 /// Acceleration `f/m` from force and inverse mass; exactly zero for a pinned particle, even
 /// when the force on it has overflowed (so only free particles can report divergence).
@@ -20,10 +22,20 @@ fn accel(f: &Vec3, inverse_mass: Real) -> Vec3 {
     }
 }
 
+/// Whether a sum of the components of finite values is finite: false for any NaN or
+/// infinity among them (or, as a false alarm, a sum that overflows).
+#[inline(always)]
+fn finite_sum(a: &Vec3, b: &Vec3) -> bool {
+    (a.x + a.y + a.z + b.x + b.y + b.z).is_finite()
+}
+
 /// Buffers shared by the explicit methods, sized for one scene, and its collision pass.
 #[derive(Debug, Clone, Default)]
 struct Buffers {
     prepared: Prepared,
+    /// The plan of the fused force sweep (scenes without user forces).
+    sweep: Sweep,
+    /// Forces \[N\] per particle, for scenes the sweep cannot do (sized on first use).
     f: Vec<Vec3>,
 }
 
@@ -33,8 +45,82 @@ impl Buffers {
         if !self.prepared.prepare(scene) {
             return false;
         }
-        self.f = vec![Vec3::zeros(); scene.particle_count()];
+        self.f = Vec::new();
         true
+    }
+
+    /// Whether this step can sweep (planned for the current thread count).
+    fn sweeps(&mut self, scene: &Scene) -> bool {
+        self.sweep.prepare(scene, rayon::current_num_threads())
+    }
+
+    /// The force buffer, sized for `scene`.
+    fn forces(&mut self, scene: &Scene) -> &mut Vec<Vec3> {
+        self.f.resize(scene.particle_count(), Vec3::zeros());
+        &mut self.f
+    }
+}
+
+/// The sink of a one-evaluation update: from `(x, v)` and the acceleration, the particle's
+/// next position and velocity, written to `(xo, vo)`.
+struct Update<'a, U> {
+    x: &'a [Vec3],
+    v: &'a [Vec3],
+    w: &'a [Real],
+    xo: &'a mut [Vec3],
+    vo: &'a mut [Vec3],
+    update: U,
+    finite: bool,
+}
+
+impl<'a, U> Update<'a, U> {
+    fn new(scene: &'a Scene, state: &'a State, out: &'a mut State, update: U) -> Self {
+        let (xo, vo) = out.parts_mut();
+        Update {
+            x: state.positions(),
+            v: state.velocities(),
+            w: scene.inverse_masses(),
+            xo,
+            vo,
+            update,
+            finite: true,
+        }
+    }
+}
+
+impl<U: Fn(&Vec3, &Vec3, Vec3) -> (Vec3, Vec3) + Copy + Send> Sink for Update<'_, U> {
+    fn positions(&self) -> &[Vec3] {
+        self.x
+    }
+    fn velocities(&self) -> &[Vec3] {
+        self.v
+    }
+    #[inline(always)]
+    fn take(&mut self, k: usize, f: Vec3) {
+        let (x, v) = (self.update)(&self.x[k], &self.v[k], accel(&f, self.w[k]));
+        self.finite &= finite_sum(&x, &v);
+        self.xo[k] = x;
+        self.vo[k] = v;
+    }
+    fn split_at(self, k: usize) -> (Self, Self) {
+        let (x, xx) = self.x.split_at(k);
+        let (v, vv) = self.v.split_at(k);
+        let (w, ww) = self.w.split_at(k);
+        let (xo, xxo) = self.xo.split_at_mut(k);
+        let (vo, vvo) = self.vo.split_at_mut(k);
+        let part = |x, v, w, xo, vo| Update {
+            x,
+            v,
+            w,
+            xo,
+            vo,
+            update: self.update,
+            finite: self.finite,
+        };
+        (part(x, v, w, xo, vo), part(xx, vv, ww, xxo, vvo))
+    }
+    fn finite(&self) -> bool {
+        self.finite
     }
 }
 
@@ -99,15 +185,31 @@ impl ForwardEuler {
         dt: Real,
     ) -> Result<StepStats, StepError> {
         out.advance_from(state, dt);
-        let f = &mut self.buffers.f;
-        let (x, v) = (state.positions(), state.velocities());
-        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(out.step(), e))?;
-        let (xo, vo) = out.parts_mut();
-        for i in 0..x.len() {
-            xo[i] = x[i] + v[i] * dt;
-            vo[i] = v[i] + accel(&f[i], scene.inverse_masses()[i]) * dt;
-        }
         let mut stats = StepStats::explicit(1);
+        let update = move |x: &Vec3, v: &Vec3, a: Vec3| (x + v * dt, v + a * dt);
+        if self.buffers.sweeps(scene) {
+            let sink = Update::new(scene, state, out, update);
+            let finite = self.buffers.sweep.run(scene, sink);
+            finish_swept(
+                &self.buffers.prepared,
+                scene,
+                state,
+                out,
+                dt,
+                &mut stats,
+                finite,
+            )?;
+            return Ok(stats);
+        }
+        let step = out.step();
+        let f = self.buffers.forces(scene);
+        let (x, v) = (state.positions(), state.velocities());
+        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
+        let (xo, vo) = out.parts_mut();
+        let w = scene.inverse_masses();
+        for i in 0..x.len() {
+            (xo[i], vo[i]) = update(&x[i], &v[i], accel(&f[i], w[i]));
+        }
         finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)?;
         Ok(stats)
     }
@@ -144,15 +246,34 @@ impl SymplecticEuler {
         dt: Real,
     ) -> Result<StepStats, StepError> {
         out.advance_from(state, dt);
-        let f = &mut self.buffers.f;
-        let (x, v) = (state.positions(), state.velocities());
-        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(out.step(), e))?;
-        let (xo, vo) = out.parts_mut();
-        for i in 0..x.len() {
-            vo[i] = v[i] + accel(&f[i], scene.inverse_masses()[i]) * dt;
-            xo[i] = x[i] + vo[i] * dt;
-        }
         let mut stats = StepStats::explicit(1);
+        let update = move |x: &Vec3, v: &Vec3, a: Vec3| {
+            let v = v + a * dt;
+            (x + v * dt, v)
+        };
+        if self.buffers.sweeps(scene) {
+            let sink = Update::new(scene, state, out, update);
+            let finite = self.buffers.sweep.run(scene, sink);
+            finish_swept(
+                &self.buffers.prepared,
+                scene,
+                state,
+                out,
+                dt,
+                &mut stats,
+                finite,
+            )?;
+            return Ok(stats);
+        }
+        let step = out.step();
+        let f = self.buffers.forces(scene);
+        let (x, v) = (state.positions(), state.velocities());
+        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
+        let (xo, vo) = out.parts_mut();
+        let w = scene.inverse_masses();
+        for i in 0..x.len() {
+            (xo[i], vo[i]) = update(&x[i], &v[i], accel(&f[i], w[i]));
+        }
         finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)?;
         Ok(stats)
     }
@@ -200,42 +321,127 @@ impl VelocityVerlet {
         dt: Real,
     ) -> Result<StepStats, StepError> {
         let mut evaluations = 0;
-        let (x, v) = (state.positions(), state.velocities());
-        let f = &mut self.buffers.f;
         let step = state.step() + 1;
         let reusable = !scene.has_dampers() && scene.drag() == 0.0 && scene.force_count() == 0;
-        if !reusable || state.stamp == 0 || state.stamp != self.cached {
-            forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
-            evaluations += 1;
-        }
+        let fresh = !reusable || state.stamp == 0 || state.stamp != self.cached;
         self.cached = 0;
-        out.advance_from(state, dt);
-        let w = scene.inverse_masses();
         let half = 0.5 * dt;
-        {
+        let kick_drift = move |x: &Vec3, v: &Vec3, a: Vec3| {
+            let v = v + a * half;
+            (x + v * dt, v)
+        };
+        let w = scene.inverse_masses();
+        let finite = if self.buffers.sweeps(scene) {
+            out.advance_from(state, dt);
+            if fresh {
+                let sink = Update::new(scene, state, out, kick_drift);
+                self.buffers.sweep.run(scene, sink);
+                evaluations += 1;
+            } else {
+                let (x, v) = (state.positions(), state.velocities());
+                let f = &self.buffers.f;
+                let (xo, vo) = out.parts_mut();
+                for i in 0..x.len() {
+                    (xo[i], vo[i]) = kick_drift(&x[i], &v[i], accel(&f[i], w[i]));
+                }
+            }
+            if reusable {
+                self.buffers.forces(scene);
+            }
+            let Buffers { sweep, f, .. } = &mut self.buffers;
+            let store = reusable.then_some(f.as_mut_slice());
+            let (xo, vo) = out.parts_mut();
+            let sink = Kick {
+                x: xo,
+                v: vo,
+                w,
+                half,
+                store,
+                finite: true,
+            };
+            evaluations += 1;
+            sweep.run(scene, sink)
+        } else {
+            let (x, v) = (state.positions(), state.velocities());
+            let f = self.buffers.forces(scene);
+            if fresh {
+                forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
+                evaluations += 1;
+            }
+            out.advance_from(state, dt);
+            let t = out.time();
             let (xo, vo) = out.parts_mut();
             for i in 0..x.len() {
-                vo[i] = v[i] + accel(&f[i], w[i]) * half;
-                xo[i] = x[i] + vo[i] * dt;
+                (xo[i], vo[i]) = kick_drift(&x[i], &v[i], accel(&f[i], w[i]));
             }
-        }
-        let t = out.time();
-        {
-            let (xo, vo) = out.parts_mut();
             forces::total(scene, t, xo, vo, f).map_err(|e| force_failure(step, e))?;
             evaluations += 1;
             for i in 0..x.len() {
                 vo[i] += accel(&f[i], w[i]) * half;
             }
-        }
+            false
+        };
         let mut stats = StepStats::explicit(evaluations);
         // The force at the end of the step is kept for the next one, unless a collision
         // moved the particles it was evaluated at.
-        if !finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)? {
+        let prepared = &self.buffers.prepared;
+        if !finish_swept(prepared, scene, state, out, dt, &mut stats, finite)? {
             out.stamp = next_stamp();
             self.cached = out.stamp;
         }
         Ok(stats)
+    }
+}
+
+/// The sink of velocity Verlet's second half kick, in place: `v += a dt/2` at the positions
+/// `x` the forces are taken at; keeps the force for the next step when `store` is given.
+struct Kick<'a> {
+    x: &'a [Vec3],
+    v: &'a mut [Vec3],
+    w: &'a [Real],
+    half: Real,
+    store: Option<&'a mut [Vec3]>,
+    finite: bool,
+}
+
+impl Sink for Kick<'_> {
+    fn positions(&self) -> &[Vec3] {
+        self.x
+    }
+    fn velocities(&self) -> &[Vec3] {
+        self.v
+    }
+    #[inline(always)]
+    fn take(&mut self, k: usize, f: Vec3) {
+        self.v[k] += accel(&f, self.w[k]) * self.half;
+        self.finite &= finite_sum(&self.x[k], &self.v[k]);
+        if let Some(store) = &mut self.store {
+            store[k] = f;
+        }
+    }
+    fn split_at(self, k: usize) -> (Self, Self) {
+        let (x, xx) = self.x.split_at(k);
+        let (v, vv) = self.v.split_at_mut(k);
+        let (w, ww) = self.w.split_at(k);
+        let (store, sstore) = match self.store {
+            Some(f) => {
+                let (f, ff) = f.split_at_mut(k);
+                (Some(f), Some(ff))
+            }
+            None => (None, None),
+        };
+        let part = |x, v, w, store| Kick {
+            x,
+            v,
+            w,
+            half: self.half,
+            store,
+            finite: self.finite,
+        };
+        (part(x, v, w, store), part(xx, vv, ww, sstore))
+    }
+    fn finite(&self) -> bool {
+        self.finite
     }
 }
 
@@ -274,19 +480,48 @@ impl Rk4 {
         dt: Real,
     ) -> Result<StepStats, StepError> {
         out.advance_from(state, dt);
+        if self.buffers.sweeps(scene) {
+            let (xo, vo) = out.parts_mut();
+            let mut stage = Stage {
+                x: state.positions(),
+                v: state.velocities(),
+                xs: &mut self.xs,
+                vs: &mut self.vs,
+                w: scene.inverse_masses(),
+                xo,
+                vo,
+                stage: 0,
+                dt,
+                finite: true,
+            };
+            let mut finite = true;
+            for k in 0..4 {
+                stage.stage = k;
+                finite = self.buffers.sweep.run(scene, stage.reborrow());
+            }
+            let mut stats = StepStats::explicit(4);
+            finish_swept(
+                &self.buffers.prepared,
+                scene,
+                state,
+                out,
+                dt,
+                &mut stats,
+                finite,
+            )?;
+            return Ok(stats);
+        }
         let step = out.step();
         let (x, v) = (state.positions(), state.velocities());
         let w = scene.inverse_masses();
-        let (xs, vs, f) = (&mut self.xs, &mut self.vs, &mut self.buffers.f);
+        let f = self.buffers.forces(scene);
+        let (xs, vs) = (&mut self.xs, &mut self.vs);
         let (xo, vo) = out.parts_mut();
         // Stage i evaluates the force at (xs, vs) = (x + c dt k_x, v + c dt k_v) of the
         // previous stage; out accumulates sum b_i k_i, with k_x = vs and k_v = f/m.
         xs.copy_from_slice(x);
         vs.copy_from_slice(v);
-        for (stage, (c, b)) in [(0.0, 1.0), (0.5, 2.0), (0.5, 2.0), (1.0, 1.0)]
-            .into_iter()
-            .enumerate()
-        {
+        for (stage, (c, b)) in RK4_STAGES.into_iter().enumerate() {
             if stage > 0 {
                 for i in 0..x.len() {
                     xs[i] = x[i] + vs[i] * (c * dt);
@@ -317,3 +552,116 @@ impl Rk4 {
 }
 
 explicit_integrator!(Rk4, "RK4", 2.0 * std::f64::consts::SQRT_2);
+
+/// The nodes `c` and weights `b` of classical Runge-Kutta's four stages.
+const RK4_STAGES: [(Real, Real); 4] = [(0.0, 1.0), (0.5, 2.0), (0.5, 2.0), (1.0, 1.0)];
+
+/// The sink of one Runge-Kutta stage: the force at the stage state `(xs, vs)` (the state
+/// `(x, v)` itself at stage 0) gives `k_v = f/m` (`k_x = vs`); `(xo, vo)` accumulates
+/// `sum b k`, and `(xs, vs)` becomes the next stage's state in place; the last stage writes
+/// the step's end, `x + dt/6 sum b k_x`.
+struct Stage<'a> {
+    x: &'a [Vec3],
+    v: &'a [Vec3],
+    xs: &'a mut [Vec3],
+    vs: &'a mut [Vec3],
+    w: &'a [Real],
+    xo: &'a mut [Vec3],
+    vo: &'a mut [Vec3],
+    stage: usize,
+    dt: Real,
+    finite: bool,
+}
+
+impl Stage<'_> {
+    /// The same sink, borrowed for one sweep.
+    fn reborrow(&mut self) -> Stage<'_> {
+        Stage {
+            x: self.x,
+            v: self.v,
+            xs: self.xs,
+            vs: self.vs,
+            w: self.w,
+            xo: self.xo,
+            vo: self.vo,
+            stage: self.stage,
+            dt: self.dt,
+            finite: true,
+        }
+    }
+}
+
+impl Sink for Stage<'_> {
+    fn positions(&self) -> &[Vec3] {
+        if self.stage == 0 { self.x } else { self.xs }
+    }
+    fn velocities(&self) -> &[Vec3] {
+        if self.stage == 0 { self.v } else { self.vs }
+    }
+    #[inline(always)]
+    fn take(&mut self, k: usize, f: Vec3) {
+        let a = accel(&f, self.w[k]);
+        let vs = if self.stage == 0 {
+            self.v[k]
+        } else {
+            self.vs[k]
+        };
+        let b = RK4_STAGES[self.stage].1;
+        if self.stage == 0 {
+            self.xo[k] = vs;
+            self.vo[k] = a;
+        } else {
+            self.xo[k] += vs * b;
+            self.vo[k] += a * b;
+        }
+        if self.stage < 3 {
+            let c = RK4_STAGES[self.stage + 1].0;
+            self.xs[k] = self.x[k] + vs * (c * self.dt);
+            self.vs[k] = self.v[k] + a * (c * self.dt);
+        } else {
+            let sixth = self.dt / 6.0;
+            self.xo[k] = self.x[k] + self.xo[k] * sixth;
+            self.vo[k] = self.v[k] + self.vo[k] * sixth;
+            self.finite &= finite_sum(&self.xo[k], &self.vo[k]);
+        }
+    }
+    fn split_at(self, k: usize) -> (Self, Self) {
+        let (x, xx) = self.x.split_at(k);
+        let (v, vv) = self.v.split_at(k);
+        let (xs, xxs) = self.xs.split_at_mut(k);
+        let (vs, vvs) = self.vs.split_at_mut(k);
+        let (w, ww) = self.w.split_at(k);
+        let (xo, xxo) = self.xo.split_at_mut(k);
+        let (vo, vvo) = self.vo.split_at_mut(k);
+        let (stage, dt, finite) = (self.stage, self.dt, self.finite);
+        (
+            Stage {
+                x,
+                v,
+                xs,
+                vs,
+                w,
+                xo,
+                vo,
+                stage,
+                dt,
+                finite,
+            },
+            Stage {
+                x: xx,
+                v: vv,
+                xs: xxs,
+                vs: vvs,
+                w: ww,
+                xo: xxo,
+                vo: vvo,
+                stage,
+                dt,
+                finite,
+            },
+        )
+    }
+    fn finite(&self) -> bool {
+        self.finite
+    }
+}

@@ -41,12 +41,8 @@ pub(crate) fn set_external(scene: &Scene, v: &[Vec3], f: &mut [Vec3]) {
 #[inline]
 pub(crate) fn add_springs(scene: &Scene, x: &[Vec3], v: &[Vec3], f: &mut [Vec3]) {
     for link in scene.links() {
-        let (a, b) = (link.a, link.b);
-        if let Some(s) = spring::eval(link, &x[a], &x[b]) {
-            let mut fa = s.f_elastic;
-            if link.c > 0.0 {
-                fa += spring::damper_force(link, &s.u, &(v[a] - v[b]));
-            }
+        let (a, b) = (link.a(), link.b());
+        if let Some(fa) = spring::force(link, &x[a], &x[b], &v[a], &v[b]) {
             f[a] += fa;
             f[b] -= fa;
         }

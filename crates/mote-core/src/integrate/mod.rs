@@ -12,6 +12,7 @@ mod implicit;
 #[cfg(feature = "implicit")]
 mod newton;
 mod registry;
+mod sweep;
 
 pub use explicit::{ForwardEuler, Rk4, SymplecticEuler, VelocityVerlet};
 #[cfg(feature = "implicit")]
@@ -123,7 +124,23 @@ pub(crate) fn finish_step(
     dt: Real,
     stats: &mut StepStats,
 ) -> Result<bool, StepError> {
-    check_finite(out)?;
+    finish_swept(prepared, scene, state, out, dt, stats, false)
+}
+
+/// [`finish_step`] after a step that checked, as it wrote `out`, that every value is finite
+/// (`finite`): then `out` is not scanned again before the collision pass.
+pub(crate) fn finish_swept(
+    prepared: &Prepared,
+    scene: &Scene,
+    state: &State,
+    out: &mut State,
+    dt: Real,
+    stats: &mut StepStats,
+    finite: bool,
+) -> Result<bool, StepError> {
+    if !finite {
+        check_finite(out)?;
+    }
     #[cfg(feature = "collision")]
     {
         let pass = &prepared.collisions;

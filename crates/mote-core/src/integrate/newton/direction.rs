@@ -95,7 +95,7 @@ impl NewtonSolver {
         // The tensions the lengths give, in `predicted` (the next iteration predicts anew):
         // the iteration's own tensions stay as they are if it goes on.
         for (t, link) in self.predicted.iter_mut().zip(p.scene.links()) {
-            *t = spring::tension(link, (self.y[link.a] - self.y[link.b]).norm());
+            *t = spring::tension(link, (self.y[link.a()] - self.y[link.b()]).norm());
         }
         let started = Instant::now();
         let (y, exact, jacobian) = (&self.y, &self.predicted, &self.jacobian);
@@ -237,7 +237,7 @@ pub(super) fn assemble(
     blocks.off.fill(Mat3::zeros());
     let h2 = h * h;
     for ((link, &sb), &t) in scene.links().iter().zip(&blocks.spring_block).zip(tension) {
-        let (a, b) = (link.a, link.b);
+        let (a, b) = (link.a(), link.b());
         let Some(e) = spring::eval(link, &y[a], &y[b]) else {
             continue;
         };

@@ -102,7 +102,7 @@ impl NewtonSolver {
         let mut damping_own = 0.0;
         let mut damping_lagged = 0.0;
         for (s, link) in scene.links().iter().enumerate() {
-            let (a, b) = (link.a, link.b);
+            let (a, b) = (link.a(), link.b());
             let Some(e) = spring::eval(link, &y[a], &y[b]) else {
                 if self.has_dampers {
                     self.u_trial[s] = Vec3::zeros();
@@ -115,7 +115,7 @@ impl NewtonSolver {
             let mut fa = e.f_elastic;
             // Terms of the spring force and the rounding of the absolute positions they come
             // from: the strain of a spring far from the origin carries eps |y| / l of noise.
-            let mut size = link.k / link.l * (e.len + link.l + y[a].amax() + y[b].amax());
+            let mut size = link.hooke * (e.len + link.l + y[a].amax() + y[b].amax());
             if self.has_dampers {
                 self.u_trial[s] = e.u;
                 if link.c > 0.0 {

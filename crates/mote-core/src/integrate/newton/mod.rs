@@ -138,7 +138,7 @@ impl NewtonSolver {
                 Coupling::PerParticle => None,
             })
             .collect();
-        let springs = scene.links().iter().map(|l| (l.a, l.b));
+        let springs = scene.links().iter().map(|l| (l.a(), l.b()));
         let blocks = BlockMatrix::new(
             scene.inverse_masses(),
             springs,

@@ -131,7 +131,7 @@ pub(super) fn newton_operator(
         return;
     };
     for link in scene.links().iter().filter(|l| l.c > 0.0) {
-        let (a, b) = (link.a, link.b);
+        let (a, b) = (link.a(), link.b());
         let d = y[a] - y[b];
         let len = d.norm();
         if len == 0.0 {
@@ -257,7 +257,7 @@ mod tests {
         let tension: Vec<Real> = scene
             .links()
             .iter()
-            .map(|l| spring::tension(l, (solver.y[l.a] - solver.y[l.b]).norm()))
+            .map(|l| spring::tension(l, (solver.y[l.a()] - solver.y[l.b()]).norm()))
             .collect();
         let y = &solver.y;
         assemble(&mut solver.full, &scene, y, &tension, &[], h, false);

@@ -31,7 +31,7 @@ impl NewtonSolver {
     /// The tensions at the lengths of the current iterate.
     pub(super) fn start_tensions(&mut self, scene: &Scene) {
         for (t, link) in self.tension.iter_mut().zip(scene.links()) {
-            *t = spring::tension(link, (self.y[link.a] - self.y[link.b]).norm());
+            *t = spring::tension(link, (self.y[link.a()] - self.y[link.b()]).norm());
         }
     }
 
@@ -44,14 +44,14 @@ impl NewtonSolver {
     pub(super) fn predict_tensions(&mut self, scene: &Scene, h: Real) {
         let step = |i: usize| self.blocks.entries_of(&self.rhs, i);
         for (p, link) in self.predicted.iter_mut().zip(scene.links()) {
-            let d = self.y[link.a] - self.y[link.b];
+            let d = self.y[link.a()] - self.y[link.b()];
             let len = d.norm();
             let stretch = if len > 0.0 {
-                (step(link.a) - step(link.b)).dot(&d) * h / len
+                (step(link.a()) - step(link.b())).dot(&d) * h / len
             } else {
                 0.0
             };
-            *p = spring::tension(link, len) + link.k / link.l * stretch;
+            *p = spring::tension(link, len) + link.hooke * stretch;
         }
     }
 

@@ -1,0 +1,223 @@
+//! Explicit steps against the memory-bandwidth bound (issue 13), printed as Markdown tables.
+//!
+//! For each cloth-N (`shared/scenes/cloth.md`; `MOTE_BENCH_N`, default `32,100,316,1000`) and
+//! each thread count (`MOTE_BENCH_THREADS`, default `1,2`), in one process:
+//! - **the bound**: a STREAM triad `a = b + s c` over three arrays each the size of the
+//!   scene's positions and velocities, on the same threads, gives the bandwidth `B` (24 bytes
+//!   moved per element). A step must read and write x and v and read the inverse mass, 104
+//!   bytes per particle, and read each spring's endpoints and constants, 32 bytes per spring
+//!   (u32 endpoints, k/l, l, c), once per force evaluation; the bound is those bytes over `B`;
+//! - **each explicit integrator** through `Simulation::step` (stability check off): ns per
+//!   particle-step, the median of runs of 200 steps from the initial state (20 at N = 1000),
+//!   `MOTE_BENCH_REPEATS` (5) of them or more, to time at least 2e7 particle-steps, and its
+//!   ratio to the bound times its force evaluations;
+//! - **the collision pass** against a static ground plane the cloth never reaches: symplectic
+//!   Euler with the plane minus symplectic Euler without it, in ns per particle-step.
+//!
+//! Then **memory**: the bytes a stepped cloth-N `Simulation` holds (counted by this bench's
+//! allocator: the scene, the simulation, one step), against x, v, inverse mass and springs.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicIsize, Ordering};
+use std::time::Instant;
+
+use mote::{Collider, Scene, Shape, Simulation, StabilityCheck, Vec3, integrate, problems};
+use rayon::prelude::*;
+
+/// The system allocator, counting the bytes live.
+struct Counting;
+
+static LIVE: AtomicIsize = AtomicIsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        LIVE.fetch_add(layout.size() as isize, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        LIVE.fetch_sub(layout.size() as isize, Ordering::Relaxed);
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        LIVE.fetch_add(
+            new_size as isize - layout.size() as isize,
+            Ordering::Relaxed,
+        );
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+fn list<T: std::str::FromStr>(name: &str, default: &str) -> Vec<T> {
+    std::env::var(name)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse()
+                .unwrap_or_else(|_| panic!("{name}: cannot read {s:?}"))
+        })
+        .collect()
+}
+
+const K: f64 = 1e3;
+
+/// A stable step for every explicit method at this N (the cost does not depend on dt).
+fn dt(n: usize) -> f64 {
+    let n = n as f64;
+    let omega_max = (17.7 * K * (n - 1.0) * n * n).sqrt();
+    (1e-5f64).min(1.0 / omega_max)
+}
+
+/// Bytes one force evaluation of a step must move: x, v read and written, inverse mass read,
+/// and 32 bytes per spring.
+fn bytes_per_evaluation(scene: &Scene) -> f64 {
+    104.0 * scene.particle_count() as f64 + 32.0 * scene.spring_count() as f64
+}
+
+/// Bandwidth \[bytes/s\] of a triad over three arrays of `len` f64, best of 10, on the current
+/// rayon pool.
+fn triad(len: usize) -> f64 {
+    let b = vec![1.0f64; len];
+    let c = vec![2.0f64; len];
+    let mut a = vec![0.0f64; len];
+    let chunk = len.div_ceil(rayon::current_num_threads()).max(1);
+    let mut best = f64::INFINITY;
+    for round in 0..10 {
+        let s = 1.0 + round as f64;
+        let started = Instant::now();
+        a.par_chunks_mut(chunk)
+            .zip(b.par_chunks(chunk).zip(c.par_chunks(chunk)))
+            .for_each(|(a, (b, c))| {
+                for ((a, b), c) in a.iter_mut().zip(b).zip(c) {
+                    *a = b + s * c;
+                }
+            });
+        best = best.min(started.elapsed().as_secs_f64());
+        std::hint::black_box(&a);
+    }
+    24.0 * len as f64 / best
+}
+
+/// Median ns per particle-step of runs of `steps` steps of `integrator` on `scene`, each from
+/// the initial state (forward Euler is unstable on undamped modes): `repeats` runs, or more
+/// for small scenes, to time at least 2e7 particle-steps.
+fn time(scene: &Scene, integrator: &str, steps: usize, repeats: usize) -> f64 {
+    let mut sim = Simulation::with_boxed(
+        scene.clone(),
+        integrate::by_name(integrator).expect("a known integrator"),
+    );
+    sim.set_stability_check(StabilityCheck::Ignore);
+    let initial = sim.state().clone();
+    let particles = scene.particle_count();
+    let n = (particles as f64).sqrt().round() as usize;
+    let dt = dt(n);
+    sim.step(dt).expect("a stable step"); // warm-up: buffers, caches
+    let runs = repeats.max((2e7 / (steps * particles) as f64) as usize);
+    let mut times: Vec<f64> = (0..runs)
+        .map(|_| {
+            sim.set_state(initial.clone()).expect("the initial state");
+            let started = Instant::now();
+            for _ in 0..steps {
+                sim.step(dt).expect("a stable step");
+            }
+            started.elapsed().as_secs_f64() * 1e9 / (steps * particles) as f64
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+const METHODS: [(&str, f64); 4] = [
+    ("symplectic_euler", 1.0),
+    ("forward_euler", 1.0),
+    // cloth has dampers: velocity Verlet evaluates the force twice per step.
+    ("velocity_verlet", 2.0),
+    ("rk4", 4.0),
+];
+
+fn main() {
+    let sizes: Vec<usize> = list("MOTE_BENCH_N", "32,100,316,1000");
+    let threads: Vec<usize> = list("MOTE_BENCH_THREADS", "1,2");
+    let repeats: usize = list("MOTE_BENCH_REPEATS", "5")[0];
+    println!(
+        "| N | threads | triad GB/s | bytes per step | bound ns | method | ns per particle-step | ratio to bound |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut collisions = Vec::new();
+    for &n in &sizes {
+        let scene = problems::cloth(n, K).expect("a valid cloth");
+        let mut grounded = scene.clone();
+        grounded
+            .add_collider(Collider::new(
+                Shape::half_space(Vec3::y(), 0.0).expect("a unit normal"),
+            ))
+            .expect("a valid collider");
+        let particles = scene.particle_count() as f64;
+        let steps = ((2e7 / particles) as usize).clamp(20, 200);
+        let bytes = bytes_per_evaluation(&scene);
+        for &t in &threads {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .expect("a thread pool");
+            pool.install(|| {
+                let bandwidth = triad(6 * scene.particle_count());
+                let bound = bytes / bandwidth * 1e9 / particles;
+                for (method, evaluations) in METHODS {
+                    let ns = time(&scene, method, steps, repeats);
+                    println!(
+                        "| {n} | {t} | {:.1} | {:.0} | {bound:.1} | {method} | {ns:.1} | {:.2} |",
+                        bandwidth / 1e9,
+                        bytes / particles * evaluations,
+                        ns / (bound * evaluations)
+                    );
+                }
+                let with = time(&grounded, "symplectic_euler", steps, repeats);
+                let without = time(&scene, "symplectic_euler", steps, repeats);
+                collisions.push((n, t, without, with));
+            });
+        }
+    }
+    println!();
+    println!(
+        "| N | threads | symplectic Euler ns | with a ground plane ns | collision pass ns per particle-step |"
+    );
+    println!("|---|---|---|---|---|");
+    for (n, t, without, with) in collisions {
+        println!(
+            "| {n} | {t} | {without:.1} | {with:.1} | {:.1} |",
+            with - without
+        );
+    }
+    println!();
+    println!(
+        "| N | particles | springs | state and springs MB | scene MB | stepped simulation MB | ratio |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for &n in &sizes {
+        let base = LIVE.load(Ordering::Relaxed);
+        let scene = problems::cloth(n, K).expect("a valid cloth");
+        let after_scene = LIVE.load(Ordering::Relaxed);
+        let needed = 56.0 * scene.particle_count() as f64 + 32.0 * scene.spring_count() as f64;
+        let (particles, springs) = (scene.particle_count(), scene.spring_count());
+        let mut sim = Simulation::with_boxed(
+            scene,
+            integrate::by_name("symplectic_euler").expect("a known integrator"),
+        );
+        sim.set_stability_check(StabilityCheck::Ignore);
+        sim.step(dt(n)).expect("a stable step");
+        let stepped = LIVE.load(Ordering::Relaxed);
+        let mb = |b: isize| b as f64 / 1e6;
+        println!(
+            "| {n} | {particles} | {springs} | {:.1} | {:.1} | {:.1} | {:.2} |",
+            needed / 1e6,
+            mb(after_scene - base),
+            mb(stepped - base),
+            (stepped - base) as f64 / needed
+        );
+        drop(sim);
+    }
+}
