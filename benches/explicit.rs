@@ -8,9 +8,11 @@
 //!   bytes per particle, and read each spring's endpoints and constants, 32 bytes per spring
 //!   (u32 endpoints, k/l, l, c), once per force evaluation; the bound is those bytes over `B`;
 //! - **each explicit integrator** through `Simulation::step` (stability check off): ns per
-//!   particle-step, the median of runs of 200 steps from the initial state (20 at N = 1000),
-//!   `MOTE_BENCH_REPEATS` (5) of them or more, to time at least 2e7 particle-steps, and its
-//!   ratio to the bound times its force evaluations;
+//!   particle-step, the fastest of runs of 200 steps from the initial state (20 at N = 1000),
+//!   `MOTE_BENCH_REPEATS` (5) of them or more, to time at least 2e7 particle-steps (the
+//!   fastest, not the median: the machine is shared, and other work only ever slows a run),
+//!   and its ratio to the bound times its force evaluations (`MOTE_BENCH_METHODS` picks
+//!   methods);
 //! - **the collision pass** against a static ground plane the cloth never reaches: symplectic
 //!   Euler with the plane minus symplectic Euler without it, in ns per particle-step.
 //!
@@ -101,7 +103,7 @@ fn triad(len: usize) -> f64 {
     24.0 * len as f64 / best
 }
 
-/// Median ns per particle-step of runs of `steps` steps of `integrator` on `scene`, each from
+/// The fastest ns per particle-step of runs of `steps` steps of `integrator` on `scene`, each from
 /// the initial state (forward Euler is unstable on undamped modes): `repeats` runs, or more
 /// for small scenes, to time at least 2e7 particle-steps.
 fn time(scene: &Scene, integrator: &str, steps: usize, repeats: usize) -> f64 {
@@ -116,7 +118,7 @@ fn time(scene: &Scene, integrator: &str, steps: usize, repeats: usize) -> f64 {
     let dt = dt(n);
     sim.step(dt).expect("a stable step"); // warm-up: buffers, caches
     let runs = repeats.max((2e7 / (steps * particles) as f64) as usize);
-    let mut times: Vec<f64> = (0..runs)
+    let times: Vec<f64> = (0..runs)
         .map(|_| {
             sim.set_state(initial.clone()).expect("the initial state");
             let started = Instant::now();
@@ -126,8 +128,7 @@ fn time(scene: &Scene, integrator: &str, steps: usize, repeats: usize) -> f64 {
             started.elapsed().as_secs_f64() * 1e9 / (steps * particles) as f64
         })
         .collect();
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+    times.into_iter().fold(f64::INFINITY, f64::min)
 }
 
 const METHODS: [(&str, f64); 4] = [
@@ -142,6 +143,8 @@ fn main() {
     let sizes: Vec<usize> = list("MOTE_BENCH_N", "32,100,316,1000");
     let threads: Vec<usize> = list("MOTE_BENCH_THREADS", "1,2");
     let repeats: usize = list("MOTE_BENCH_REPEATS", "5")[0];
+    let all = METHODS.map(|(m, _)| m).join(",");
+    let methods: Vec<String> = list("MOTE_BENCH_METHODS", &all);
     println!(
         "| N | threads | triad GB/s | bytes per step | bound ns | method | ns per particle-step | ratio to bound |"
     );
@@ -166,7 +169,10 @@ fn main() {
             pool.install(|| {
                 let bandwidth = triad(6 * scene.particle_count());
                 let bound = bytes / bandwidth * 1e9 / particles;
-                for (method, evaluations) in METHODS {
+                for (method, evaluations) in METHODS
+                    .into_iter()
+                    .filter(|(m, _)| methods.contains(&m.to_string()))
+                {
                     let ns = time(&scene, method, steps, repeats);
                     println!(
                         "| {n} | {t} | {:.1} | {:.0} | {bound:.1} | {method} | {ns:.1} | {:.2} |",

@@ -83,7 +83,8 @@ pub(crate) fn eval(link: &Link, xa: &Vec3, xb: &Vec3) -> Option<SpringEval> {
     let d = xa - xb;
     let len = d.norm();
     if len > 0.0 {
-        let u = d / len;
+        // One division, not three: u = d (1/|d|).
+        let u = d * (1.0 / len);
         // -k (|d|/l - 1) u, written with (|d| - l) to keep the digits of a small strain.
         let f_elastic = u * (-link.hooke * (len - link.l));
         Some(SpringEval { u, len, f_elastic })

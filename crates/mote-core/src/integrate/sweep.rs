@@ -231,25 +231,28 @@ impl Shared<'_> {
         let mut h = block.halo.start;
         for i in p0..p1 {
             let k = i - p0;
+            // i's own springs add to a register, not through its slot (the same sum, in the
+            // same order).
+            let mut fi = ring[i & mask];
             while s < block.springs.end && self.links[s].a() == i {
                 let link = &self.links[s];
                 let b = link.b();
                 if b >= p1 {
                     if let Some(fa) = self.halo[h] {
-                        ring[i & mask] += fa;
+                        fi += fa;
                     }
                     h += 1;
                 } else {
                     let (x, v) = (sink.positions(), sink.velocities());
                     let kb = b - p0;
                     if let Some(fa) = spring_force(link, &x[k], &x[kb], &v[k], &v[kb]) {
-                        ring[i & mask] += fa;
+                        fi += fa;
                         ring[b & mask] -= fa;
                     }
                 }
                 s += 1;
             }
-            sink.take(k, ring[i & mask]);
+            sink.take(k, fi);
             if k + len < p1 - p0 {
                 ring[i & mask] = start(k + len, &sink.velocities()[k + len]);
             }
