@@ -28,7 +28,7 @@ python-test:
 	cd python/tests && $(PYTHON) -m pytest -q
 
 bench:
-	cargo bench --bench cloth --bench collisions
+	cargo bench --bench cloth --bench collisions --bench explicit
 
 # The long property-test campaign: 1e5 random cases per property (`make test` runs 64 of each
 # in tests/properties.rs and 30 call sequences in python/tests/test_properties.py).

@@ -13,8 +13,9 @@
 //! external force, then the springs in their stored order. So a sweep gives exactly the
 //! forces of the plain loops.
 //!
-//! **Threads.** The particles are cut into blocks, one per thread (for scenes of at least
-//! [`PARALLEL_MIN`] particles), each at least a ring long. A block's springs whose upper
+//! Scenes of fewer than [`SWEEP_MIN`] particles take the plain loops instead.
+//!
+//! **Threads.** The particles are cut into blocks, one per thread, each at least a ring long. A block's springs whose upper
 //! endpoint lies in the next block ("outgoing", a few rows of a cloth) are evaluated first,
 //! once, into a halo; then every block sweeps on its own thread, taking its outgoing springs'
 //! forces from the halo, and the next block adds them to its particles' external forces
@@ -27,9 +28,12 @@ use crate::forces::spring::{Link, force as spring_force};
 use crate::math::{Real, Vec3};
 use crate::scene::{Layout, Scene};
 
-/// Particles below which a sweep runs as one block on the calling thread: the fork and join
-/// would cost more than the second thread saves (measured in `benches/explicit.rs`).
-pub(crate) const PARALLEL_MIN: usize = 20_000;
+/// Particles below which the explicit methods take the plain loops instead of a sweep: while
+/// a scene's data stays in the core's caches the three simple loops run faster (cloth-32
+/// and cloth-100: 41 against 47 ns per particle-step), and from there the sweep runs faster
+/// on one thread and on several (cloth-316: 87 against 71 ns on one thread, 35 on two;
+/// `benches/explicit.rs`).
+pub(crate) const SWEEP_MIN: usize = 20_000;
 
 /// The external force on a particle of mass `m` moving at `v`: `m g - c_air v`.
 #[inline(always)]
@@ -100,7 +104,7 @@ impl Sweep {
         let links = scene.links();
         let n = scene.particle_count();
         self.usable = scene.force_count() == 0
-            && n > 0
+            && n >= SWEEP_MIN
             && links.iter().all(|l| l.a() < l.b())
             && links.windows(2).all(|w| w[0].a() <= w[1].a());
         if !self.usable {
@@ -109,11 +113,7 @@ impl Sweep {
         let reach = links.iter().map(|l| l.b() - l.a()).max().unwrap_or(0);
         let ring = (reach + 1).next_power_of_two().min(n.next_power_of_two());
         self.mask = ring - 1;
-        let count = if threads > 1 && n >= PARALLEL_MIN {
-            threads.min(n / ring).max(1)
-        } else {
-            1
-        };
+        let count = threads.min(n / ring).max(1);
         let bounds: Vec<usize> = (0..=count).map(|k| k * n / count).collect();
         for k in 0..count {
             let particles = bounds[k]..bounds[k + 1];
