@@ -59,6 +59,40 @@ impl Buffers {
         self.f.resize(scene.particle_count(), Vec3::zeros());
         &mut self.f
     }
+
+    /// A step of a method with one force evaluation, `update` taking a particle's position,
+    /// velocity and acceleration to its end of step: swept, or by the plain loops.
+    fn one_evaluation<U>(
+        &mut self,
+        scene: &Scene,
+        state: &State,
+        out: &mut State,
+        dt: Real,
+        update: U,
+    ) -> Result<StepStats, StepError>
+    where
+        U: Fn(&Vec3, &Vec3, Vec3) -> (Vec3, Vec3) + Copy + Send,
+    {
+        out.advance_from(state, dt);
+        let mut stats = StepStats::explicit(1);
+        if self.sweeps(scene) {
+            let sink = Update::new(scene, state, out, update);
+            let finite = self.sweep.run(scene, sink);
+            finish_swept(&self.prepared, scene, state, out, dt, &mut stats, finite)?;
+            return Ok(stats);
+        }
+        let step = out.step();
+        let f = self.forces(scene);
+        let (x, v) = (state.positions(), state.velocities());
+        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
+        let (xo, vo) = out.parts_mut();
+        let w = scene.inverse_masses();
+        for i in 0..x.len() {
+            (xo[i], vo[i]) = update(&x[i], &v[i], accel(&f[i], w[i]));
+        }
+        finish_step(&self.prepared, scene, state, out, dt, &mut stats)?;
+        Ok(stats)
+    }
 }
 
 /// The sink of a one-evaluation update: from `(x, v)` and the acceleration, the particle's
@@ -184,34 +218,8 @@ impl ForwardEuler {
         out: &mut State,
         dt: Real,
     ) -> Result<StepStats, StepError> {
-        out.advance_from(state, dt);
-        let mut stats = StepStats::explicit(1);
         let update = move |x: &Vec3, v: &Vec3, a: Vec3| (x + v * dt, v + a * dt);
-        if self.buffers.sweeps(scene) {
-            let sink = Update::new(scene, state, out, update);
-            let finite = self.buffers.sweep.run(scene, sink);
-            finish_swept(
-                &self.buffers.prepared,
-                scene,
-                state,
-                out,
-                dt,
-                &mut stats,
-                finite,
-            )?;
-            return Ok(stats);
-        }
-        let step = out.step();
-        let f = self.buffers.forces(scene);
-        let (x, v) = (state.positions(), state.velocities());
-        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
-        let (xo, vo) = out.parts_mut();
-        let w = scene.inverse_masses();
-        for i in 0..x.len() {
-            (xo[i], vo[i]) = update(&x[i], &v[i], accel(&f[i], w[i]));
-        }
-        finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)?;
-        Ok(stats)
+        self.buffers.one_evaluation(scene, state, out, dt, update)
     }
 }
 
@@ -245,37 +253,11 @@ impl SymplecticEuler {
         out: &mut State,
         dt: Real,
     ) -> Result<StepStats, StepError> {
-        out.advance_from(state, dt);
-        let mut stats = StepStats::explicit(1);
         let update = move |x: &Vec3, v: &Vec3, a: Vec3| {
             let v = v + a * dt;
             (x + v * dt, v)
         };
-        if self.buffers.sweeps(scene) {
-            let sink = Update::new(scene, state, out, update);
-            let finite = self.buffers.sweep.run(scene, sink);
-            finish_swept(
-                &self.buffers.prepared,
-                scene,
-                state,
-                out,
-                dt,
-                &mut stats,
-                finite,
-            )?;
-            return Ok(stats);
-        }
-        let step = out.step();
-        let f = self.buffers.forces(scene);
-        let (x, v) = (state.positions(), state.velocities());
-        forces::total(scene, state.time(), x, v, f).map_err(|e| force_failure(step, e))?;
-        let (xo, vo) = out.parts_mut();
-        let w = scene.inverse_masses();
-        for i in 0..x.len() {
-            (xo[i], vo[i]) = update(&x[i], &v[i], accel(&f[i], w[i]));
-        }
-        finish_step(&self.buffers.prepared, scene, state, out, dt, &mut stats)?;
-        Ok(stats)
+        self.buffers.one_evaluation(scene, state, out, dt, update)
     }
 }
 
