@@ -227,7 +227,8 @@ pub enum StepError {
         state_particles: usize,
     },
     /// An argument of [`crate::Simulation::run`] is invalid (a negative or non-finite
-    /// duration, a recording interval of 0).
+    /// duration, a recording interval of 0), or of [`crate::Simulation::set_threads`] (0
+    /// threads, or a pool the system refuses).
     #[error("{parameter}: invalid value {value}")]
     InvalidRun {
         /// The argument.
