@@ -17,18 +17,26 @@ struct Counting;
 
 thread_local! {
     static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+    static LIVE_BYTES: Cell<i64> = const { Cell::new(0) };
+}
+
+fn live(change: i64) {
+    LIVE_BYTES.with(|b| b.set(b.get() + change));
 }
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        live(layout.size() as i64);
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        live(-(layout.size() as i64));
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        live(new_size as i64 - layout.size() as i64);
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -126,4 +134,21 @@ fn no_step_allocates() {
         assert_eq!(count, 0, "{name}");
         assert_eq!(stats.factorizations, 0, "{name}");
     }
+}
+
+/// A simulation made from (a clone of) a scene shares the scene's particle and spring arrays:
+/// it adds its two states, 2 x 48 bytes per particle, and buffers of a few kilobytes, not the
+/// scene's 64 bytes per particle and 32 per spring again (cloth-100: 0.96 MB against 3.9 MB).
+#[test]
+fn a_simulation_shares_its_scenes_arrays() {
+    let scene = mote::problems::cloth(100, 1e3).unwrap();
+    let before = LIVE_BYTES.with(Cell::get);
+    let sim = mote::Simulation::new(scene.clone(), mote::SymplecticEuler::new());
+    let added = LIVE_BYTES.with(Cell::get) - before;
+    let states = 2 * 48 * scene.particle_count() as i64;
+    assert!(
+        added <= states + 65_536,
+        "{added} bytes for {states} bytes of states"
+    );
+    drop(sim);
 }

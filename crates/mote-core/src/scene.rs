@@ -160,11 +160,13 @@ const SWAPPED: u32 = 1 << 31;
 pub struct Scene {
     gravity: Vec3,
     drag: Real,
-    x0: Vec<Vec3>,
-    v0: Vec<Vec3>,
-    mass: Vec<Real>,
-    inv_mass: Vec<Real>,
-    links: Vec<Link>,
+    // The particle and spring arrays are shared between clones until one of them changes
+    // (a Simulation made from a scene holds no second copy of them).
+    x0: Arc<Vec<Vec3>>,
+    v0: Arc<Vec<Vec3>>,
+    mass: Arc<Vec<Real>>,
+    inv_mass: Arc<Vec<Real>>,
+    links: Arc<Vec<Link>>,
     /// When the springs were reordered for locality ([`Scene::order_springs`]): for each
     /// stored spring, its index as added, with [`SWAPPED`] set when its endpoints were
     /// swapped. Empty while they are stored as added.
@@ -192,11 +194,11 @@ impl Scene {
         Scene {
             gravity: Vec3::zeros(),
             drag: 0.0,
-            x0: Vec::new(),
-            v0: Vec::new(),
-            mass: Vec::new(),
-            inv_mass: Vec::new(),
-            links: Vec::new(),
+            x0: Arc::default(),
+            v0: Arc::default(),
+            mass: Arc::default(),
+            inv_mass: Arc::default(),
+            links: Arc::default(),
             spring_ids: Vec::new(),
             forces: Vec::new(),
             own_radius: Vec::new(),
@@ -278,12 +280,16 @@ impl Scene {
             self.own_radius.resize(start, None);
         }
         let radii = !self.own_radius.is_empty();
+        let (x0, v0) = (Arc::make_mut(&mut self.x0), Arc::make_mut(&mut self.v0));
+        let (mass, inv_mass) = (
+            Arc::make_mut(&mut self.mass),
+            Arc::make_mut(&mut self.inv_mass),
+        );
         for p in &particles {
-            self.x0.push(p.position);
-            self.v0.push(p.velocity);
-            self.mass.push(p.mass);
-            self.inv_mass
-                .push(if p.pinned { 0.0 } else { 1.0 / p.mass });
+            x0.push(p.position);
+            v0.push(p.velocity);
+            mass.push(p.mass);
+            inv_mass.push(if p.pinned { 0.0 } else { 1.0 / p.mass });
             if radii {
                 self.own_radius.push(p.radius);
             }
@@ -298,7 +304,7 @@ impl Scene {
         if self.inv_mass[particle] > 0.0 {
             self.free -= 1;
         }
-        self.inv_mass[particle] = 0.0;
+        Arc::make_mut(&mut self.inv_mass)[particle] = 0.0;
         Ok(())
     }
 
@@ -361,7 +367,7 @@ impl Scene {
             self.spring_ids
                 .extend((start..start + links.len()).map(|i| i as u32));
         }
-        self.links.extend(links);
+        Arc::make_mut(&mut self.links).extend(links);
         Ok(start..self.links.len())
     }
 
@@ -461,7 +467,7 @@ impl Scene {
 
     /// The state at t = 0: the particles' initial positions and velocities.
     pub fn initial_state(&self) -> State {
-        State::new(0.0, self.x0.clone(), self.v0.clone())
+        State::new(0.0, self.x0.to_vec(), self.v0.to_vec())
     }
 
     /// Number of particles.
@@ -537,7 +543,7 @@ impl Scene {
 
     /// Stores the springs sorted by their endpoints, each with its lower endpoint first, so
     /// that a sweep over the particles in order meets each particle's springs together and
-    /// finishes its force before moving on (see `forces::sweep`). [`Scene::springs`] still
+    /// finishes its force before moving on (see `integrate::sweep`). [`Scene::springs`] still
     /// lists them as added. Also gives back the memory the scene's growth reserved.
     pub(crate) fn order_springs(&mut self) {
         let sorted = |links: &[Link]| {
@@ -552,26 +558,33 @@ impl Scene {
             } else {
                 std::mem::take(&mut self.spring_ids)
             };
-            for (link, id) in self.links.iter_mut().zip(&mut ids) {
+            let links = Arc::make_mut(&mut self.links);
+            for (link, id) in links.iter_mut().zip(&mut ids) {
                 if link.a() > link.b() {
                     *link = link.ordered();
                     *id ^= SWAPPED;
                 }
             }
-            let mut order: Vec<u32> = (0..self.links.len() as u32).collect();
+            let mut order: Vec<u32> = (0..links.len() as u32).collect();
             order.sort_by_key(|&k| {
-                let l = &self.links[k as usize];
+                let l = &links[k as usize];
                 (l.a(), l.b())
             });
-            self.links = order.iter().map(|&k| self.links[k as usize]).collect();
+            *links = order.iter().map(|&k| links[k as usize]).collect();
             self.spring_ids = order.iter().map(|&k| ids[k as usize]).collect();
         }
-        self.x0.shrink_to_fit();
-        self.v0.shrink_to_fit();
-        self.mass.shrink_to_fit();
-        self.inv_mass.shrink_to_fit();
+        // Arrays shared with another scene are left as they are.
+        fn shrink<T: Clone>(v: &mut Arc<Vec<T>>) {
+            if let Some(v) = Arc::get_mut(v) {
+                v.shrink_to_fit();
+            }
+        }
+        shrink(&mut self.x0);
+        shrink(&mut self.v0);
+        shrink(&mut self.mass);
+        shrink(&mut self.inv_mass);
+        shrink(&mut self.links);
         self.own_radius.shrink_to_fit();
-        self.links.shrink_to_fit();
     }
 
     pub(crate) fn links(&self) -> &[Link] {
