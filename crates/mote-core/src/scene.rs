@@ -180,6 +180,8 @@ pub struct Scene {
     colliders: Vec<Collider>,
     /// Number of particles that are not pinned.
     free: usize,
+    /// Number of springs with a damper (c > 0).
+    dampers: usize,
 }
 
 impl Default for Scene {
@@ -206,6 +208,7 @@ impl Scene {
             #[cfg(feature = "collision")]
             colliders: Vec::new(),
             free: 0,
+            dampers: 0,
         }
     }
 
@@ -367,6 +370,7 @@ impl Scene {
             self.spring_ids
                 .extend((start..start + links.len()).map(|i| i as u32));
         }
+        self.dampers += links.iter().filter(|l| l.c > 0.0).count();
         Arc::make_mut(&mut self.links).extend(links);
         Ok(start..self.links.len())
     }
@@ -609,7 +613,7 @@ impl Scene {
 
     /// Whether any spring has a damper.
     pub(crate) fn has_dampers(&self) -> bool {
-        self.links.iter().any(|l| l.c > 0.0)
+        self.dampers > 0
     }
 
     /// Checks that `state` fits this scene.
