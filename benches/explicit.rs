@@ -19,6 +19,9 @@
 //! Then **memory**: the bytes a stepped cloth-N `Simulation` holds (counted by this bench's
 //! allocator: the scene, the simulation, one step), against x, v, inverse mass and springs.
 
+mod common;
+
+use common::list;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicIsize, Ordering};
 use std::time::Instant;
@@ -51,18 +54,6 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static ALLOCATOR: Counting = Counting;
-
-fn list<T: std::str::FromStr>(name: &str, default: &str) -> Vec<T> {
-    std::env::var(name)
-        .unwrap_or_else(|_| default.into())
-        .split(',')
-        .map(|s| {
-            s.trim()
-                .parse()
-                .unwrap_or_else(|_| panic!("{name}: cannot read {s:?}"))
-        })
-        .collect()
-}
 
 const K: f64 = 1e3;
 

@@ -18,23 +18,14 @@
 //! Criterion is not used here: a step takes from milliseconds to many seconds, and the
 //! counters matter as much as the time.
 
+mod common;
+
+use common::list;
 use std::time::Instant;
 
 use mote::{BackwardEuler, Integrator, NewtonOptions, problems};
 
 const DT: f64 = 1.0 / 60.0;
-
-fn list<T: std::str::FromStr>(name: &str, default: &str) -> Vec<T> {
-    std::env::var(name)
-        .unwrap_or_else(|_| default.into())
-        .split(',')
-        .map(|s| {
-            s.trim()
-                .parse()
-                .unwrap_or_else(|_| panic!("{name}: cannot read {s:?}"))
-        })
-        .collect()
-}
 
 fn variant(name: &str) -> NewtonOptions {
     let measured = NewtonOptions {
