@@ -2,9 +2,10 @@
 //! the exact cosine, at dt and dt/2. The measured order log2(e(dt)/e(dt/2)) must be the
 //! method's (1 for the Euler variants, 2 for velocity Verlet and implicit midpoint, 4 for RK4)
 //! within 0.15 — the asymptotic range is chosen so higher-order terms shift it by < 0.1.
+//! (The adaptive methods' orders, with their steps forced fixed, are in `tests/adaptive.rs`.)
 
 mod common;
-use common::{Oscillator, all, run};
+use common::{Oscillator, fixed_step, run};
 
 const T_END: f64 = 2.0;
 const ORDER_TOLERANCE: f64 = 0.15;
@@ -18,7 +19,7 @@ fn error(name: &str, steps: u64) -> f64 {
 
 #[test]
 fn measured_orders_match_the_methods() {
-    for name in all() {
+    for name in fixed_step() {
         let (order, steps) = match name {
             "rk4" => (4.0, 50),
             "velocity_verlet" | "implicit_midpoint" => (2.0, 200),

@@ -59,6 +59,13 @@ class ConvergenceError(MoteError, RuntimeError):
     """
 
 
+class StepSizeError(MoteError, RuntimeError):
+    """An adaptive integrator could not finish a step: its step size fell below what the
+    time can resolve (``size``), or it used its ``max_steps`` internal steps (``steps``),
+    e.g. an explicit method on a scene too stiff for it. The state is unchanged.
+    Attributes: ``step``, ``time``, and ``size`` or ``steps``."""
+
+
 class StabilityError(MoteError, ValueError):
     """An explicit integrator was given a step above the scene's stable step, and the
     simulation was made with ``stability="refuse"``. Attributes: ``dt``, ``stable_dt``,
@@ -89,6 +96,7 @@ __all__ = [
     "TimeStepError",
     "DivergenceError",
     "ConvergenceError",
+    "StepSizeError",
     "StabilityError",
     "StabilityWarning",
     "ForceError",

@@ -20,8 +20,8 @@ from . import _mote
 from ._errors import ConvergenceError, DivergenceError, MoteError
 
 #: The engine's integrator registry: names in order, and their labels.
-INTEGRATORS = [name for name, _, _ in _mote.integrators()]
-LABELS = {name: label for name, label, _ in _mote.integrators()}
+INTEGRATORS = [name for name, _, _, _ in _mote.integrators()]
+LABELS = {name: label for name, label, _, _ in _mote.integrators()}
 #: Steps per sample interval of the sweep (dt = T / (20 n)), log-spaced by 2.
 SWEEP = [2**k for k in range(13)]  # 1 ... 4096
 QUICK_SWEEP = [16, 32, 64, 128]

@@ -135,8 +135,11 @@ def test_trajectory_records_frames():
 
 
 def test_integrator_names_and_options():
-    names = [name for name, _, _ in mote.integrators()]
-    assert names == ["forward_euler", "symplectic_euler", "velocity_verlet", "rk4", "backward_euler", "implicit_midpoint"]
+    names = [name for name, _, _, _ in mote.integrators()]
+    assert names == [
+        "forward_euler", "symplectic_euler", "velocity_verlet", "rk4", "tsit5", "dop853",
+        "backward_euler", "implicit_midpoint", "trbdf2",
+    ]
     for name in names:
         assert mote.Simulation(oscillator(), name).step(0.01).steps == 1
     options = mote.NewtonOptions(

@@ -14,7 +14,7 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, pr
 import mote
 import mote.problems as problems
 
-INTEGRATORS = [name for name, _, _ in mote.integrators()]
+INTEGRATORS = [name for name, _, _, _ in mote.integrators()]
 CASES = int(os.environ.get("MOTE_FUZZ_CASES", "30"))
 
 

@@ -68,6 +68,14 @@ pub fn all() -> impl Iterator<Item = &'static str> {
     mote::integrate::INTEGRATORS.iter().map(|i| i.name)
 }
 
+/// The names of the fixed-step integrators of this build.
+pub fn fixed_step() -> impl Iterator<Item = &'static str> {
+    mote::integrate::INTEGRATORS
+        .iter()
+        .filter(|i| !i.adaptive)
+        .map(|i| i.name)
+}
+
 /// Runs `scene` to time `t_end` with `steps` steps and returns the simulation.
 pub fn run(scene: Scene, name: &str, t_end: Real, steps: u64) -> Simulation {
     let mut sim = Simulation::with_boxed(scene, integrator(name));

@@ -414,6 +414,135 @@ pub(crate) fn resolve(
     touched
 }
 
+/// A particle closer than this to a collider at the start of a step, and not moving away
+/// from it, is in resting or sliding contact: its collisions are left to [`resolve`] rather
+/// than located as events (a few skins: where the response leaves a particle).
+pub(crate) const CONTACT_BAND: Real = 4.0 * SKIN;
+
+/// The position tolerance to which an event is located along a particle's path \[m\]: a
+/// hundredth of the skin, far below what the response moves it by.
+const EVENT_TOLERANCE: Real = 1e-2 * SKIN;
+
+/// Samples of the dense output between the swept segment's hit and the step's end that
+/// look for the path's first entry (a path may curve back out of where its chord enters).
+const EVENT_SAMPLES: usize = 8;
+
+/// The particles of the step `state -> out` (of length `dt`) whose swept segment hits a
+/// collider while they start clear of it and not in contact with it: `(particle, collider,
+/// fraction of the segment at the hit)`, into `found` (cleared first).
+pub(crate) fn crossings(
+    pass: &CollisionPass,
+    scene: &Scene,
+    state: &State,
+    out: &State,
+    dt: Real,
+    stats: &mut StepStats,
+    found: &mut Vec<(usize, usize, Real)>,
+) {
+    found.clear();
+    let (x, v) = (state.positions(), state.velocities());
+    let (x1, v1) = (out.positions(), out.velocities());
+    let t0 = state.time();
+    let inv = scene.inverse_masses();
+    for i in 0..x.len() {
+        let r = scene.radius(i);
+        if inv[i] == 0.0 || (pass.planes_only && pass.clear_of_planes(&x[i], &x1[i], r)) {
+            continue;
+        }
+        let m = Motion {
+            x0: x[i],
+            v0: v[i],
+            x1: x1[i],
+            v1: v1[i],
+        };
+        let Some(hit) = pass.earliest(&m, r, t0, t0 + dt, stats) else {
+            continue;
+        };
+        let collider = &pass.colliders[hit.collider];
+        let gap = collider.signed_distance(&x[i], t0) - r;
+        let leaving = (v[i] - collider.surface_velocity(&x[i], t0)).dot(&hit.normal) > 0.0;
+        if hit.inside || gap <= 0.0 || (gap <= CONTACT_BAND && !leaving) {
+            continue;
+        }
+        found.push((i, hit.collider, hit.s));
+    }
+}
+
+/// The earliest fraction `s` of the step from `state` (of length `dt`) at which one of the
+/// `found` particles, moving along `path(i, s)`, touches its collider: the root of its
+/// signed distance along the path (Illinois' regula falsi), bracketed by the swept
+/// segment's hit and samples up to the step's end, located to [`EVENT_TOLERANCE`] on the
+/// inside (so that the response sees the contact). `None` if no path enters.
+pub(crate) fn first_touch(
+    pass: &CollisionPass,
+    scene: &Scene,
+    state: &State,
+    dt: Real,
+    found: &[(usize, usize, Real)],
+    path: &dyn Fn(usize, Real) -> Vec3,
+) -> Option<Real> {
+    let t0 = state.time();
+    let mut first: Option<Real> = None;
+    for &(i, c, s_hit) in found {
+        let collider = &pass.colliders[c];
+        let r = scene.radius(i);
+        let gap = |s: Real| collider.signed_distance(&path(i, s), t0 + s * dt) - r;
+        let limit = first.unwrap_or(1.0);
+        // The bracket: the last sample outside before the first inside.
+        let (mut lo, mut glo) = (0.0, gap(0.0));
+        let mut samples = [limit; EVENT_SAMPLES + 2];
+        samples[0] = s_hit;
+        for (k, s) in samples[1..=EVENT_SAMPLES].iter_mut().enumerate() {
+            *s = (k + 1) as Real / EVENT_SAMPLES as Real;
+        }
+        samples.sort_by(Real::total_cmp);
+        let mut hi = None;
+        for s in samples {
+            if s <= lo || s > limit {
+                continue;
+            }
+            let g = gap(s);
+            if g < 0.0 {
+                hi = Some((s, g));
+                break;
+            }
+            (lo, glo) = (s, g);
+        }
+        let Some((mut hi, mut ghi)) = hi else {
+            continue;
+        };
+        // Illinois: regula falsi halving the weight of an end kept twice.
+        let mut side = 0;
+        for _ in 0..200 {
+            if (path(i, hi) - path(i, lo)).norm() <= EVENT_TOLERANCE || hi - lo <= Real::EPSILON {
+                break;
+            }
+            let mut s = hi - ghi * (hi - lo) / (ghi - glo);
+            if !(s > lo && s < hi) {
+                s = 0.5 * (lo + hi);
+            }
+            let g = gap(s);
+            if g < 0.0 {
+                (hi, ghi) = (s, g);
+                if side == -1 {
+                    glo *= 0.5;
+                }
+                side = -1;
+            } else {
+                (lo, glo) = (s, g);
+                if side == 1 {
+                    ghi *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        if first.is_none_or(|f| hi < f) {
+            first = Some(hi);
+        }
+    }
+    first
+}
+
 /// A particle's motion over what remains of a step: from `(x0, v0)` to `(x1, v1)`.
 #[derive(Debug, Clone, Copy)]
 struct Motion {

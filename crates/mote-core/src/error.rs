@@ -244,11 +244,49 @@ pub enum StepError {
         /// The step \[s\].
         dt: Real,
     },
+    /// A sample time of [`crate::Simulation::run_sampled`] is not increasing, not inside the
+    /// run, or (for a fixed-step method) not a whole number of steps from its start.
+    #[error("t_eval[{index}] = {time} s: {}", sample_rule(.dt))]
+    InvalidSampleTime {
+        /// Its index in the times given.
+        index: usize,
+        /// The time \[s\].
+        time: Real,
+        /// The fixed step it must be a multiple of \[s\] (`None`: adaptive).
+        dt: Option<Real>,
+    },
     /// A run would take more steps than a count can hold exactly (2^53).
     #[error("duration / dt = {steps:e} steps: more than a run can count (2^53)")]
     TooManySteps {
         /// `duration / dt`.
         steps: Real,
+    },
+    /// An adaptive method used its `max_steps` internal steps inside one step without
+    /// reaching its end (a scene too stiff for an explicit method, or a tolerance near
+    /// round-off); the state is unchanged.
+    #[error(
+        "step {step}: {steps} adaptive steps reached only t = {time} s (max_steps); the scene may be too stiff for an explicit method, or the tolerance too tight"
+    )]
+    TooManyAdaptiveSteps {
+        /// The step that failed (1-based).
+        step: u64,
+        /// How far it got \[s\].
+        time: Real,
+        /// The internal steps taken, accepted and rejected.
+        steps: u64,
+    },
+    /// An adaptive method's step size fell below what the time can resolve (a singular or
+    /// diverging solution); the state is unchanged.
+    #[error(
+        "step {step}: the adaptive step size fell to {size:e} s at t = {time} s, below the rounding of the time: the solution may be singular or diverging"
+    )]
+    StepSizeTooSmall {
+        /// The step that failed (1-based).
+        step: u64,
+        /// Where \[s\].
+        time: Real,
+        /// The step size \[s\].
+        size: Real,
     },
     /// The caller stopped the work: its `keep_going` said no (Python's Ctrl-C).
     #[error("stopped by the caller after {steps} steps")]
@@ -400,5 +438,15 @@ fn unstable_message(dt: &Real, stable_dt: &Real, integrator: &str) -> String {
         format!(
             "dt = {dt:e} s is above the largest stable step of {integrator} for this scene, about {stable_dt:e} s: take a smaller step or an implicit integrator (backward Euler, implicit midpoint)"
         )
+    }
+}
+
+/// What a sample time must be.
+fn sample_rule(dt: &Option<Real>) -> String {
+    match dt {
+        Some(dt) => format!(
+            "sample times must increase, lie inside the run and be whole numbers of steps of {dt} s from its start"
+        ),
+        None => "sample times must be finite, increase and lie inside the run".into(),
     }
 }

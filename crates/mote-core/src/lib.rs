@@ -57,8 +57,11 @@ pub use collision::{Collider, Material, Response, Shape};
 pub use diagnostics::Energy;
 pub use error::{ForceError, ForceFault, Quantity, SceneError, ShapeError, StepError};
 pub use forces::{Coupling, Force, Jacobian};
+pub use integrate::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};
 #[cfg(feature = "implicit")]
-pub use integrate::{BackwardEuler, Hessian, ImplicitMidpoint, LinearSolver, NewtonOptions};
+pub use integrate::{
+    BackwardEuler, Hessian, ImplicitMidpoint, LinearSolver, NewtonOptions, TrBdf2,
+};
 pub use integrate::{ForwardEuler, Integrator, Rk4, SymplecticEuler, VelocityVerlet};
 pub use math::{Mat3, Real, Vec3};
 pub use scene::{Particle, Scene, Spring};

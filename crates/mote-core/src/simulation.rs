@@ -2,7 +2,7 @@
 
 use crate::diagnostics::{self, Energy};
 use crate::error::StepError;
-use crate::integrate::Integrator;
+use crate::integrate::{ControllerState, Integrator};
 use crate::math::{Real, Vec3};
 use crate::scene::Scene;
 use crate::stability;
@@ -83,11 +83,15 @@ impl Trajectory {
 
     /// Appends the simulation's current state as a frame.
     fn record(&mut self, sim: &Simulation) {
-        let state = sim.state();
+        self.record_state(&sim.scene, &sim.state);
+    }
+
+    /// Appends `state` of `scene` as a frame.
+    fn record_state(&mut self, scene: &Scene, state: &State) {
         self.times.push(state.time());
         self.positions.extend_from_slice(state.positions());
         self.velocities.extend_from_slice(state.velocities());
-        self.energies.push(sim.energy());
+        self.energies.push(diagnostics::energy(scene, state));
     }
 }
 
@@ -181,6 +185,13 @@ impl Simulation {
             Some(pool) => pool.install(|| integrator.step(scene, state, next, dt)),
             None => integrator.step(scene, state, next, dt),
         }?;
+        self.commit()?;
+        Ok(stats)
+    }
+
+    /// Makes the step just written into `next` the current state, unless the energy guard
+    /// refuses it.
+    fn commit(&mut self) -> Result<(), StepError> {
         if let Some(factor) = self.energy_guard {
             let before = diagnostics::energy(&self.scene, &self.state).scale();
             let after = diagnostics::energy(&self.scene, &self.next).scale();
@@ -193,7 +204,7 @@ impl Simulation {
             }
         }
         std::mem::swap(&mut self.state, &mut self.next);
-        Ok(stats)
+        Ok(())
     }
 
     /// The largest stable step of the integrator for the scene (estimated once, see
@@ -388,6 +399,169 @@ impl Simulation {
         Ok(trajectory)
     }
 
+    /// Runs for `duration` \[s\] and records the state at each of `times` \[s\] (absolute,
+    /// increasing, inside `[t, t + duration]` from the current time `t`), into a
+    /// [`Trajectory`]; `keep_going` is asked before each step (as in
+    /// [`Simulation::run_while`]).
+    ///
+    /// An adaptive method ([`Integrator::is_adaptive`]) takes the steps its tolerance needs
+    /// and records the samples by its dense output, without stepping to them (`dt` is not
+    /// used; give `None`). A fixed-step method steps by `dt`, and every sample time must be a
+    /// whole number of steps from the start, or the run is refused with
+    /// [`StepError::InvalidSampleTime`] before any step. The trajectory's
+    /// [`StepStats`] count the steps taken and rejected.
+    ///
+    /// ```
+    /// use mote_core::{AdaptiveOptions, Particle, Scene, Simulation, Tsit5, Vec3};
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let mut scene = Scene::new();
+    /// scene.set_gravity(Vec3::new(0.0, -9.8, 0.0))?;
+    /// scene.add_particle(Particle::new(Vec3::zeros()))?;
+    /// let mut sim = Simulation::new(scene, Tsit5::new(AdaptiveOptions::new(1e-9, 1e-12)));
+    /// let times: Vec<f64> = (0..=100).map(|k| k as f64 * 0.01).collect();
+    /// let run = sim.run_sampled(1.0, None, &times, || true)?;
+    /// assert_eq!(run.times, times);
+    /// assert!((run.positions[50].y + 0.5 * 9.8 * 0.25).abs() < 1e-9);
+    /// assert!(run.stats.accepted_steps < 10); // a parabola needs few steps
+    /// # Ok(()) }
+    /// ```
+    pub fn run_sampled(
+        &mut self,
+        duration: Real,
+        dt: Option<Real>,
+        times: &[Real],
+        mut keep_going: impl FnMut() -> bool,
+    ) -> Result<Trajectory, Box<FailedRun>> {
+        let failed = |error| {
+            Box::new(FailedRun {
+                trajectory: Trajectory::default(),
+                error,
+            })
+        };
+        if !(duration.is_finite() && duration >= 0.0) {
+            return Err(failed(StepError::InvalidRun {
+                parameter: "duration",
+                value: duration,
+            }));
+        }
+        let adaptive = self.integrator.is_adaptive();
+        let step = match (adaptive, dt) {
+            (true, _) => None,
+            (false, Some(dt)) if dt.is_finite() && dt > 0.0 => Some(dt),
+            (false, Some(dt)) => return Err(failed(StepError::InvalidTimeStep { dt })),
+            (false, None) => {
+                return Err(failed(StepError::InvalidRun {
+                    parameter: "dt (a fixed-step method needs one)",
+                    value: Real::NAN,
+                }));
+            }
+        };
+        let t0 = self.state.time();
+        let t_end = t0 + duration;
+        // Sample times as step counts for a fixed step, checked before any step.
+        let mut counts = Vec::new();
+        let mut last = Real::NEG_INFINITY;
+        for (index, &time) in times.iter().enumerate() {
+            let bad = StepError::InvalidSampleTime {
+                index,
+                time,
+                dt: step,
+            };
+            let slack = WHOLE_STEPS * t_end.abs().max(duration);
+            if !(time.is_finite() && time >= last && time >= t0 - slack && time <= t_end + slack) {
+                return Err(failed(bad));
+            }
+            last = time;
+            if let Some(dt) = step {
+                let ratio = (time - t0) / dt;
+                if (ratio - ratio.round()).abs() > WHOLE_STEPS * ratio.round().max(1.0) {
+                    return Err(failed(bad));
+                }
+                counts.push(ratio.round() as u64);
+            }
+        }
+        let mut trajectory = Trajectory::default();
+        trajectory
+            .reserve(self.state.particle_count(), times.len() as u64)
+            .map_err(failed)?;
+        let Some(dt) = step else {
+            return self.run_dense(t_end, times, trajectory, &mut keep_going);
+        };
+        let ratio = duration / dt;
+        let steps = ratio.round();
+        if steps > MAX_STEPS {
+            return Err(failed(StepError::TooManySteps { steps: ratio }));
+        }
+        if (ratio - steps).abs() > WHOLE_STEPS * steps.max(1.0) {
+            return Err(failed(StepError::NotWholeSteps { duration, dt }));
+        }
+        let mut next = counts.iter().peekable();
+        while next.next_if_eq(&&0).is_some() {
+            trajectory.record(self);
+        }
+        for k in 1..=steps as u64 {
+            if !keep_going() {
+                break;
+            }
+            match self.step(dt) {
+                Ok(stats) => trajectory.stats += stats,
+                Err(error) => return Err(Box::new(FailedRun { trajectory, error })),
+            }
+            while next.next_if_eq(&&k).is_some() {
+                trajectory.record(self);
+            }
+        }
+        Ok(trajectory)
+    }
+
+    /// [`Simulation::run_sampled`] for an adaptive method: free steps to `t_end`, each sample
+    /// interpolated in the step that contains it.
+    fn run_dense(
+        &mut self,
+        t_end: Real,
+        times: &[Real],
+        mut trajectory: Trajectory,
+        keep_going: &mut dyn FnMut() -> bool,
+    ) -> Result<Trajectory, Box<FailedRun>> {
+        let mut pending = times.iter().copied().peekable();
+        while pending.next_if(|&t| t <= self.state.time()).is_some() {
+            trajectory.record(self);
+        }
+        let mut sample = self.state.clone();
+        while self.state.time() < t_end {
+            if !keep_going() {
+                break;
+            }
+            let (scene, state, next) = (&self.scene, &self.state, &mut self.next);
+            let integrator = &mut self.integrator;
+            let at = pending.peek().copied();
+            let result = match &self.pool {
+                Some(pool) => pool.install(|| integrator.step_free(scene, state, next, t_end, at)),
+                None => integrator.step_free(scene, state, next, t_end, at),
+            }
+            .and_then(|stats| self.commit().map(|()| stats));
+            match result {
+                Ok(stats) => trajectory.stats += stats,
+                Err(error) => return Err(Box::new(FailedRun { trajectory, error })),
+            }
+            while let Some(t) = pending.next_if(|&t| t <= self.state.time()) {
+                if t == self.state.time() {
+                    trajectory.record(self);
+                    continue;
+                }
+                if let Err(error) = self.integrator.interpolate(t, &mut sample) {
+                    return Err(Box::new(FailedRun { trajectory, error }));
+                }
+                trajectory.record_state(&self.scene, &sample);
+            }
+        }
+        // Times a rounding past the end.
+        while pending.next().is_some() {
+            trajectory.record(self);
+        }
+        Ok(trajectory)
+    }
+
     /// The scene.
     pub fn scene(&self) -> &Scene {
         &self.scene
@@ -410,6 +584,32 @@ impl Simulation {
         }
         self.state = state;
         Ok(())
+    }
+
+    /// The step-size controller's memory of an adaptive integrator (`None` for a fixed-step
+    /// one): with the state, what a saved run needs to resume bit for bit.
+    ///
+    /// ```
+    /// use mote_core::{Simulation, Tsit5, problems};
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let make = || Simulation::new(problems::chain(5, 1e3, 0.1, 0.01, 0.1).unwrap(), Tsit5::default());
+    /// let (mut whole, mut first) = (make(), make());
+    /// whole.advance(0.01, 4)?;
+    /// first.advance(0.01, 2)?;
+    /// let mut resumed = make();
+    /// resumed.set_state(first.state().clone())?;
+    /// resumed.set_controller(first.controller().unwrap());
+    /// resumed.advance(0.01, 2)?;
+    /// assert_eq!(resumed.state().positions(), whole.state().positions());
+    /// # Ok(()) }
+    /// ```
+    pub fn controller(&self) -> Option<ControllerState> {
+        self.integrator.controller()
+    }
+
+    /// Restores an adaptive integrator's controller memory (ignored by fixed-step ones).
+    pub fn set_controller(&mut self, state: ControllerState) {
+        self.integrator.set_controller(state);
     }
 
     /// The integrator.

@@ -13,6 +13,16 @@ use crate::math::Real;
 pub struct StepStats {
     /// Steps counted in these statistics.
     pub steps: u64,
+    /// Internal steps an adaptive method accepted (0 for fixed-step methods).
+    pub accepted_steps: u64,
+    /// Internal steps an adaptive method rejected and retried smaller (its error estimate
+    /// above the tolerance).
+    pub rejected_steps: u64,
+    /// The largest error estimate of the internal steps an adaptive method accepted, in
+    /// units of its tolerance (the weighted RMS of [`crate::Tolerance`]: at most 1 under error
+    /// control; with fixed steps, the estimate of the step taken). `None` for fixed-step
+    /// methods.
+    pub local_error: Option<Real>,
     /// Evaluations of the total force.
     pub force_evaluations: u64,
     /// Assemblies of the Newton matrix `M - h df/dv - h^2 df/dx`.
@@ -89,6 +99,8 @@ impl AddAssign for StepStats {
             self.converged && o.converged
         };
         self.steps += o.steps;
+        self.accepted_steps += o.accepted_steps;
+        self.rejected_steps += o.rejected_steps;
         self.force_evaluations += o.force_evaluations;
         self.jacobian_assemblies += o.jacobian_assemblies;
         self.factorizations += o.factorizations;
@@ -102,6 +114,10 @@ impl AddAssign for StepStats {
         self.collision_substeps += o.collision_substeps;
         self.push_outs += o.push_outs;
         self.residual = o.residual;
+        self.local_error = match (self.local_error, o.local_error) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        };
         self.error_estimate = match (self.error_estimate, o.error_estimate) {
             (Some(a), Some(b)) => Some(a.max(b)),
             (a, b) => a.or(b),

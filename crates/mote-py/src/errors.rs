@@ -78,7 +78,7 @@ macro_rules! to_value {
     )*};
 }
 
-to_value!(usize, u64, f64, &'static str, String);
+to_value!(usize, u64, f64, &'static str, String, Option<f64>);
 
 impl ToValue for Quantity {
     /// `"position"`, `"velocity"` or `"force"`.
@@ -251,6 +251,18 @@ pub fn step(py: Python<'_>, e: StepError) -> PyErr {
             ("InputError", vec![("duration", v(duration)), ("dt", v(dt))])
         }
         StepError::TooManySteps { steps } => ("InputError", vec![("steps", v(steps))]),
+        StepError::InvalidSampleTime { index, time, dt } => (
+            "InputError",
+            vec![("index", v(index)), ("time", v(time)), ("dt", v(dt))],
+        ),
+        StepError::TooManyAdaptiveSteps { step, time, steps } => (
+            "StepSizeError",
+            vec![("step", v(step)), ("time", v(time)), ("steps", v(steps))],
+        ),
+        StepError::StepSizeTooSmall { step, time, size } => (
+            "StepSizeError",
+            vec![("step", v(step)), ("time", v(time)), ("size", v(size))],
+        ),
         StepError::Interrupted { .. } => return PyKeyboardInterrupt::new_err(message),
         StepError::OutOfMemory { bytes } => {
             let bytes = u64::try_from(*bytes).unwrap_or(u64::MAX);

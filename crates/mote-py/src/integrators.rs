@@ -2,8 +2,9 @@
 
 use mote_core::integrate::INTEGRATORS;
 use mote_core::{
-    BackwardEuler, ForwardEuler, Hessian, ImplicitMidpoint, Integrator, LinearSolver,
-    NewtonOptions, Real, Rk4, SymplecticEuler, VelocityVerlet,
+    AdaptiveOptions, BackwardEuler, Dop853, ForwardEuler, Hessian, ImplicitMidpoint, Integrator,
+    LinearSolver, NewtonOptions, Real, Rk4, SymplecticEuler, Tolerance, TrBdf2, Tsit5,
+    VelocityVerlet,
 };
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -19,6 +20,9 @@ pub enum Spec {
     Rk4,
     BackwardEuler(NewtonOptions),
     ImplicitMidpoint(NewtonOptions),
+    Tsit5(AdaptiveOptions),
+    Dop853(AdaptiveOptions),
+    TrBdf2(AdaptiveOptions, NewtonOptions),
 }
 
 impl Spec {
@@ -30,6 +34,9 @@ impl Spec {
             Spec::Rk4 => Box::new(Rk4::new()),
             Spec::BackwardEuler(o) => Box::new(BackwardEuler::new(o)),
             Spec::ImplicitMidpoint(o) => Box::new(ImplicitMidpoint::new(o)),
+            Spec::Tsit5(o) => Box::new(Tsit5::new(o)),
+            Spec::Dop853(o) => Box::new(Dop853::new(o)),
+            Spec::TrBdf2(o, n) => Box::new(TrBdf2::with_newton(o, n)),
         }
     }
 }
@@ -39,12 +46,12 @@ fn names() -> Vec<&'static str> {
     INTEGRATORS.iter().map(|i| i.name).collect()
 }
 
-/// The integrators of the core's registry: (name, label, implicit) in its order.
+/// The integrators of the core's registry: (name, label, implicit, adaptive) in its order.
 #[pyfunction]
-pub fn integrators() -> Vec<(&'static str, &'static str, bool)> {
+pub fn integrators() -> Vec<(&'static str, &'static str, bool, bool)> {
     INTEGRATORS
         .iter()
-        .map(|i| (i.name, i.label, i.implicit))
+        .map(|i| (i.name, i.label, i.implicit, i.adaptive))
         .collect()
 }
 
@@ -63,6 +70,13 @@ pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny
             "implicit_midpoint" => {
                 Bound::new(py, PyImplicitMidpoint(NewtonOptions::default()))?.into_any()
             }
+            "tsit5" => Bound::new(py, PyTsit5(AdaptiveOptions::default()))?.into_any(),
+            "dop853" => Bound::new(py, PyDop853(AdaptiveOptions::default()))?.into_any(),
+            "trbdf2" => Bound::new(
+                py,
+                PyTrBdf2(AdaptiveOptions::default(), NewtonOptions::default()),
+            )?
+            .into_any(),
             _ => {
                 return Err(errors::input(
                     py,
@@ -87,6 +101,12 @@ pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny
         Spec::BackwardEuler(be.get().0)
     } else if let Ok(im) = obj.cast::<PyImplicitMidpoint>() {
         Spec::ImplicitMidpoint(im.get().0)
+    } else if let Ok(m) = obj.cast::<PyTsit5>() {
+        Spec::Tsit5(m.get().0)
+    } else if let Ok(m) = obj.cast::<PyDop853>() {
+        Spec::Dop853(m.get().0)
+    } else if let Ok(m) = obj.cast::<PyTrBdf2>() {
+        Spec::TrBdf2(m.get().0, m.get().1)
     } else {
         return Err(errors::input(
             py,
@@ -125,6 +145,12 @@ macro_rules! explicit {
             /// Whether the method solves a system each step (False).
             #[getter]
             fn is_implicit(&self) -> bool {
+                false
+            }
+
+            /// Whether the method chooses its own steps (False: fixed steps of dt).
+            #[getter]
+            fn is_adaptive(&self) -> bool {
                 false
             }
         }
@@ -443,6 +469,12 @@ macro_rules! implicit {
             fn is_implicit(&self) -> bool {
                 true
             }
+
+            /// Whether the method chooses its own steps (False: fixed steps of dt).
+            #[getter]
+            fn is_adaptive(&self) -> bool {
+                false
+            }
         }
     };
 }
@@ -457,3 +489,229 @@ implicit!(
     "ImplicitMidpoint",
     "Implicit midpoint: second order and symplectic, solved by Newton's method."
 );
+
+/// The adaptive options from Python's keywords: `atol` a number (positions [m] and
+/// velocities [m/s] alike) or a pair (positions, velocities).
+fn adaptive_options(
+    py: Python<'_>,
+    rtol: Real,
+    atol: &Bound<'_, PyAny>,
+    max_steps: u64,
+) -> PyResult<AdaptiveOptions> {
+    let bad = |name: &str, value: String| errors::input(py, format!("{name}: {value}"));
+    let (position, velocity) = match atol.extract::<Real>() {
+        Ok(a) => (a, a),
+        Err(_) => atol.extract::<(Real, Real)>().map_err(|_| {
+            bad(
+                "atol",
+                format!(
+                    "expected a number or a pair (positions, velocities), got {}",
+                    atol.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+                ),
+            )
+        })?,
+    };
+    for (name, value) in [
+        ("rtol", rtol),
+        ("atol (positions)", position),
+        ("atol (velocities)", velocity),
+    ] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(bad(name, format!("must be finite and >= 0, got {value}")));
+        }
+    }
+    if rtol == 0.0 && (position == 0.0 || velocity == 0.0) {
+        return Err(bad("rtol", "0 needs both absolute tolerances > 0".into()));
+    }
+    if max_steps == 0 {
+        return Err(bad("max_steps", "must be >= 1, got 0".into()));
+    }
+    Ok(AdaptiveOptions {
+        tolerance: Tolerance::new(rtol, position).with_velocity_atol(velocity),
+        max_steps,
+        fixed_step: false,
+    })
+}
+
+/// The keyword arguments that rebuild `o` (pickling).
+fn adaptive_kwargs<'py>(py: Python<'py>, o: &AdaptiveOptions) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let t = o.tolerance;
+    d.set_item("rtol", t.rtol)?;
+    if t.atol_position == t.atol_velocity {
+        d.set_item("atol", t.atol_position)?;
+    } else {
+        d.set_item("atol", (t.atol_position, t.atol_velocity))?;
+    }
+    d.set_item("max_steps", o.max_steps)?;
+    Ok(d)
+}
+
+/// `rtol=..., atol=..., max_steps=...` of `o`.
+fn adaptive_repr(o: &AdaptiveOptions) -> String {
+    let t = o.tolerance;
+    let atol = if t.atol_position == t.atol_velocity {
+        format!("{:e}", t.atol_position)
+    } else {
+        format!("({:e}, {:e})", t.atol_position, t.atol_velocity)
+    };
+    format!("rtol={:e}, atol={atol}, max_steps={}", t.rtol, o.max_steps)
+}
+
+macro_rules! adaptive_explicit {
+    ($py:ident, $name:literal, $doc:literal) => {
+        #[doc = $doc]
+        #[pyclass(name = $name, module = "mote", frozen)]
+        pub struct $py(pub AdaptiveOptions);
+
+        #[pymethods]
+        impl $py {
+            #[new]
+            #[pyo3(signature = (rtol = 1e-6, atol = None, *, max_steps = 100_000))]
+            fn new(
+                py: Python<'_>,
+                rtol: Real,
+                atol: Option<&Bound<'_, PyAny>>,
+                max_steps: u64,
+            ) -> PyResult<Self> {
+                let default = 1e-9f64.into_pyobject(py)?.into_any();
+                Ok($py(adaptive_options(
+                    py,
+                    rtol,
+                    atol.unwrap_or(&default),
+                    max_steps,
+                )?))
+            }
+
+            /// Relative tolerance.
+            #[getter]
+            fn rtol(&self) -> Real {
+                self.0.tolerance.rtol
+            }
+
+            /// Absolute tolerances (positions [m], velocities [m/s]).
+            #[getter]
+            fn atol(&self) -> (Real, Real) {
+                (
+                    self.0.tolerance.atol_position,
+                    self.0.tolerance.atol_velocity,
+                )
+            }
+
+            /// The most internal steps one step may take.
+            #[getter]
+            fn max_steps(&self) -> u64 {
+                self.0.max_steps
+            }
+
+            fn __repr__(&self) -> String {
+                format!("mote.{}({})", $name, adaptive_repr(&self.0))
+            }
+
+            fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+                (PyTuple::empty(py), adaptive_kwargs(py, &self.0)?).into_pyobject(py)
+            }
+
+            /// Whether the method solves a system each step (False).
+            #[getter]
+            fn is_implicit(&self) -> bool {
+                false
+            }
+
+            /// Whether the method chooses its own steps (True).
+            #[getter]
+            fn is_adaptive(&self) -> bool {
+                true
+            }
+        }
+    };
+}
+
+adaptive_explicit!(
+    PyTsit5,
+    "Tsit5",
+    "Tsitouras 5(4): an adaptive explicit fifth-order method with error control to `rtol`, `atol` (a number, or a pair for positions [m] and velocities [m/s]) and a free dense output; `max_steps` bounds the internal steps of one step. A step of `dt` is an output interval, covered by as many steps as the tolerance needs."
+);
+adaptive_explicit!(
+    PyDop853,
+    "Dop853",
+    "Dormand-Prince 8(5,3): an adaptive explicit eighth-order method for tight tolerances, with a seventh-order dense output; options as Tsit5."
+);
+
+/// TR-BDF2: an adaptive, L-stable, second-order implicit method for stiff scenes (two Newton
+/// solves per step, sharing backward Euler's sparse Cholesky); `rtol`, `atol` and `max_steps`
+/// as Tsit5, and the Newton `options` (their position tolerance an upper bound).
+#[pyclass(name = "TrBdf2", module = "mote", frozen)]
+pub struct PyTrBdf2(pub AdaptiveOptions, pub NewtonOptions);
+
+#[pymethods]
+impl PyTrBdf2 {
+    #[new]
+    #[pyo3(signature = (rtol = 1e-6, atol = None, *, max_steps = 100_000, options = None))]
+    fn new(
+        py: Python<'_>,
+        rtol: Real,
+        atol: Option<&Bound<'_, PyAny>>,
+        max_steps: u64,
+        options: Option<PyNewtonOptions>,
+    ) -> PyResult<Self> {
+        let default = 1e-9f64.into_pyobject(py)?.into_any();
+        Ok(PyTrBdf2(
+            adaptive_options(py, rtol, atol.unwrap_or(&default), max_steps)?,
+            options.map(|o| o.0).unwrap_or_default(),
+        ))
+    }
+
+    /// Relative tolerance.
+    #[getter]
+    fn rtol(&self) -> Real {
+        self.0.tolerance.rtol
+    }
+
+    /// Absolute tolerances (positions [m], velocities [m/s]).
+    #[getter]
+    fn atol(&self) -> (Real, Real) {
+        (
+            self.0.tolerance.atol_position,
+            self.0.tolerance.atol_velocity,
+        )
+    }
+
+    /// The most internal steps one step may take.
+    #[getter]
+    fn max_steps(&self) -> u64 {
+        self.0.max_steps
+    }
+
+    /// The Newton options.
+    #[getter]
+    fn options(&self) -> PyNewtonOptions {
+        PyNewtonOptions(self.1)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "mote.TrBdf2({}, options={})",
+            adaptive_repr(&self.0),
+            PyNewtonOptions(self.1).__repr__()
+        )
+    }
+
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let kwargs = adaptive_kwargs(py, &self.0)?;
+        kwargs.set_item("options", PyNewtonOptions(self.1))?;
+        (PyTuple::empty(py), kwargs).into_pyobject(py)
+    }
+
+    /// Whether the method solves a system each step (True).
+    #[getter]
+    fn is_implicit(&self) -> bool {
+        true
+    }
+
+    /// Whether the method chooses its own steps (True).
+    #[getter]
+    fn is_adaptive(&self) -> bool {
+        true
+    }
+}

@@ -30,6 +30,9 @@ fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<integrators::PyRk4>()?;
     m.add_class::<integrators::PyBackwardEuler>()?;
     m.add_class::<integrators::PyImplicitMidpoint>()?;
+    m.add_class::<integrators::PyTsit5>()?;
+    m.add_class::<integrators::PyDop853>()?;
+    m.add_class::<integrators::PyTrBdf2>()?;
     m.add_class::<integrators::PyNewtonOptions>()?;
     m.add_class::<integrators::PyHessian>()?;
     m.add_class::<integrators::PyLinearSolver>()?;

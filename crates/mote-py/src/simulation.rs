@@ -47,6 +47,14 @@ macro_rules! counters {
                 self.inner.error_estimate
             }
 
+            /// The largest error estimate of the internal steps an adaptive method accepted,
+            /// in units of its tolerance (at most 1 under error control); None for
+            /// fixed-step methods.
+            #[getter]
+            fn local_error(&self) -> Option<Real> {
+                self.inner.local_error
+            }
+
             /// Whether every Newton solve reached its tolerance.
             #[getter]
             fn converged(&self) -> bool {
@@ -84,6 +92,7 @@ macro_rules! counters {
                 d.set_item("residual", self.inner.residual)?;
                 d.set_item("converged", self.inner.converged)?;
                 d.set_item("error_estimate", self.inner.error_estimate)?;
+                d.set_item("local_error", self.inner.local_error)?;
                 d.set_item("assembly_time", self.assembly_time())?;
                 d.set_item("factorization_time", self.factorization_time())?;
                 d.set_item("solve_time", self.solve_time())?;
@@ -111,6 +120,8 @@ macro_rules! counters {
 
 counters!(
     steps: "Steps counted.",
+    accepted_steps: "Internal steps an adaptive method accepted (0 for fixed-step methods).",
+    rejected_steps: "Internal steps an adaptive method rejected (error estimate above the tolerance) and retried smaller.",
     force_evaluations: "Evaluations of the total force.",
     jacobian_assemblies: "Assemblies of the Newton matrix.",
     factorizations: "Sparse Cholesky numeric factorisations.",
@@ -419,24 +430,60 @@ impl PySimulation {
         }
     }
 
-    /// Runs for `duration` [s] in steps of `dt`, recording every `record_every` steps (and
-    /// the initial state) into a Trajectory. Ctrl-C (checked about every 50 ms) stops it at
-    /// a completed step with KeyboardInterrupt; a failing step raises its error. Either way
-    /// the exception's `trajectory` holds the frames recorded so far.
-    #[pyo3(signature = (duration, dt, record_every = 1))]
+    /// Runs for `duration` [s] and records a Trajectory. With `dt`: steps of `dt` (for an
+    /// adaptive integrator, output intervals), recording every `record_every` of them and
+    /// the initial state. With `t_eval` (increasing absolute times inside the run): the
+    /// states at exactly those times, by dense output for an adaptive integrator (which then
+    /// needs no `dt` and takes only the steps its tolerance needs), or at those steps of
+    /// `dt` for a fixed-step one (each must be a whole number of steps from the start, or
+    /// `InputError` before any step). An adaptive integrator without either records the
+    /// start and the end. Ctrl-C (checked about every 50 ms) stops it at a completed step
+    /// with KeyboardInterrupt; a failing step raises its error. Either way the exception's
+    /// `trajectory` holds the frames recorded so far. The trajectory's `stats` count the
+    /// steps taken and rejected.
+    #[pyo3(signature = (duration, dt = None, record_every = 1, *, t_eval = None))]
     fn run(
         &self,
         py: Python<'_>,
         duration: Real,
-        dt: Real,
+        dt: Option<Real>,
         record_every: u64,
+        t_eval: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyTrajectory> {
+        let times = match t_eval {
+            None => None,
+            Some(t) => {
+                let (times, shape) = convert::floats(t, "t_eval")?;
+                if shape.len() != 1 {
+                    return Err(convert::shape_mismatch("t_eval", "(T,)", &shape));
+                }
+                Some(times)
+            }
+        };
         let mut guard = self.lock(py)?;
         let _stepping = Stepping::new(&self.stepping);
         let n = guard.state().particle_count();
+        let adaptive = guard.integrator().is_adaptive();
+        let dt = match (dt, adaptive, &times) {
+            (Some(dt), _, _) => dt,
+            (None, true, None) => duration,
+            (None, _, Some(_)) => Real::NAN,
+            (None, false, None) => {
+                return Err(errors::input(
+                    py,
+                    "dt: a fixed-step integrator needs a step (or t_eval with dt)".into(),
+                ));
+            }
+        };
         let sim = &mut *guard;
         let (result, interrupt) = signals::interruptible(py, |keep_going| {
-            errors::catch_panic(|| sim.run_while(duration, dt, record_every, keep_going))
+            errors::catch_panic(|| match &times {
+                None => sim.run_while(duration, dt, record_every, keep_going),
+                Some(times) => {
+                    let dt = (!dt.is_nan()).then_some(dt);
+                    sim.run_sampled(duration, dt, times, keep_going)
+                }
+            })
         });
         self.warn(py, &mut guard)?;
         let result = result.map_err(|panic| errors::internal(py, "Simulation.run", panic))?;
@@ -550,6 +597,10 @@ impl PySimulation {
         errors::guard(py, "Simulation.__reduce__", || {
             let rebuild = py.import("mote._mote")?.getattr("_simulation_from")?;
             let ops = PyList::new(py, self.ops.bind(py).iter())?;
+            let controller = self
+                .lock(py)?
+                .controller()
+                .map(|c| (c.next_step, c.last_error));
             let args = (
                 ops,
                 self.integrator.clone_ref(py),
@@ -557,6 +608,7 @@ impl PySimulation {
                 self.stability,
                 self.energy_guard,
                 self.threads,
+                controller,
             );
             (rebuild, args).into_pyobject(py)
         })
@@ -625,9 +677,11 @@ impl PySimulation {
     }
 }
 
-/// Rebuilds a simulation from its scene's recorded calls, integrator and state (pickling).
+/// Rebuilds a simulation from its scene's recorded calls, integrator, state and adaptive
+/// controller memory (pickling).
 #[pyfunction]
-#[pyo3(signature = (ops, integrator, state, stability = "warn", energy_guard = None, threads = None))]
+#[pyo3(signature = (ops, integrator, state, stability = "warn", energy_guard = None, threads = None, controller = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn _simulation_from(
     py: Python<'_>,
     ops: &Bound<'_, PyList>,
@@ -636,6 +690,7 @@ pub fn _simulation_from(
     stability: &str,
     energy_guard: Option<Real>,
     threads: Option<usize>,
+    controller: Option<(Option<Real>, Real)>,
 ) -> PyResult<PySimulation> {
     let scene = crate::scene::_scene_from_ops(py, ops)?;
     let sim = PySimulation::new(
@@ -647,6 +702,12 @@ pub fn _simulation_from(
         threads,
     )?;
     sim.set_state(py, state)?;
+    if let Some((next_step, last_error)) = controller {
+        sim.lock(py)?.set_controller(mote_core::ControllerState {
+            next_step,
+            last_error,
+        });
+    }
     Ok(sim)
 }
 

@@ -14,7 +14,7 @@ use super::{Integrator, Prepared, check_step, finish_step, finish_swept, next_st
 /// Acceleration `f/m` from force and inverse mass; exactly zero for a pinned particle, even
 /// when the force on it has overflowed (so only free particles can report divergence).
 #[inline(always)]
-fn accel(f: &Vec3, inverse_mass: Real) -> Vec3 {
+pub(super) fn accel(f: &Vec3, inverse_mass: Real) -> Vec3 {
     if inverse_mass > 0.0 {
         f * inverse_mass
     } else {

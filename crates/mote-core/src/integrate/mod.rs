@@ -5,6 +5,7 @@
 //! scene (buffers, and for implicit methods the sparsity pattern and symbolic factorisation)
 //! and then maps a state to the next, returning the [`StepStats`] of the work done.
 
+mod adaptive;
 mod explicit;
 pub(crate) mod forces;
 #[cfg(feature = "implicit")]
@@ -14,6 +15,9 @@ mod newton;
 mod registry;
 mod sweep;
 
+#[cfg(feature = "implicit")]
+pub use adaptive::TrBdf2;
+pub use adaptive::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};
 pub use explicit::{ForwardEuler, Rk4, SymplecticEuler, VelocityVerlet};
 #[cfg(feature = "implicit")]
 pub use implicit::{BackwardEuler, ImplicitMidpoint};
@@ -80,6 +84,54 @@ pub trait Integrator: Send + Sync + fmt::Debug {
         out: &mut State,
         dt: Real,
     ) -> Result<StepStats, StepError>;
+
+    /// The step-size controller's memory of an adaptive method (`None` for fixed-step
+    /// methods): saved with a run, and given back by [`Integrator::set_controller`], it
+    /// makes the resumed run continue bit for bit.
+    fn controller(&self) -> Option<ControllerState> {
+        None
+    }
+
+    /// Restores the controller's memory (ignored by fixed-step methods).
+    fn set_controller(&mut self, state: ControllerState) {
+        let _ = state;
+    }
+
+    /// Whether the method chooses its own steps by an error estimate: then `dt` of
+    /// [`Integrator::step`] is an output interval, and [`Integrator::step_free`] with
+    /// [`Integrator::interpolate`] sample a run by dense output.
+    fn is_adaptive(&self) -> bool {
+        false
+    }
+
+    /// One step from `state` toward the time `t_end` \[s\], not past it, into `out` (whose
+    /// time says where it ended): an adaptive method takes the step its controller chooses
+    /// (ending exactly at `t_end` if it gets there), making its dense output ready when
+    /// `sample` \[s\] falls inside it; a fixed-step method takes one step of
+    /// `t_end - t`.
+    fn step_free(
+        &mut self,
+        scene: &Scene,
+        state: &State,
+        out: &mut State,
+        t_end: Real,
+        sample: Option<Real>,
+    ) -> Result<StepStats, StepError> {
+        let _ = sample;
+        self.step(scene, state, out, t_end - state.time())
+    }
+
+    /// The state at time `t` \[s\] inside the last [`Integrator::step_free`] (whose
+    /// `sample` was at or before `t`), by the method's dense output, into `out`. Fails with
+    /// [`StepError::InvalidRun`] for a time outside that step, and for fixed-step methods
+    /// (which have no dense output).
+    fn interpolate(&self, t: Real, out: &mut State) -> Result<(), StepError> {
+        let _ = out;
+        Err(StepError::InvalidRun {
+            parameter: "interpolate: a fixed-step method has no dense output; time",
+            value: t,
+        })
+    }
 }
 
 /// Checks the arguments of a step.

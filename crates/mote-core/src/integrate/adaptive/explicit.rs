@@ -1,0 +1,441 @@
+//! The explicit adaptive pairs, Tsitouras 5(4) and Dormand–Prince 8(5,3), on one engine.
+
+use crate::error::StepError;
+use crate::math::{Real, Vec3};
+use crate::scene::Scene;
+use crate::state::State;
+use crate::stats::StepStats;
+
+use super::super::explicit::accel;
+use super::super::forces::{self, force_failure};
+use super::tableau::{DOP853, MAX_STAGES, TSIT5, Tableau};
+use super::{AdaptiveOptions, ControllerState, Driver, Pi, Scheme, Tolerance, error_squares};
+use crate::integrate::Integrator;
+
+/// An explicit Runge–Kutta pair on `y = (x, v)`, `y' = (v, f(x, v)/m)`: stage `k` holds
+/// the stage velocity `kx[k]` and acceleration `kv[k]` of every particle.
+#[derive(Debug, Clone)]
+pub(crate) struct Erk {
+    tableau: &'static Tableau,
+    pi: Pi,
+    kx: Vec<Vec<Vec3>>,
+    kv: Vec<Vec<Vec3>>,
+    xs: Vec<Vec3>,
+    vs: Vec<Vec3>,
+    f: Vec<Vec3>,
+    /// The derivative at the current state is in stage 0.
+    start: bool,
+    /// The derivative at the last attempt's solution is in stage `stages`.
+    end: bool,
+    /// The last attempt's dense-output stages are computed.
+    dense: bool,
+    /// The last attempt was accepted and its end derivative is the next start (moved to
+    /// stage 0 when the next step starts).
+    first_same_as_last: bool,
+    /// The last attempt's step \[s\].
+    h: Real,
+}
+
+impl Erk {
+    fn new(tableau: &'static Tableau, pi: Pi) -> Self {
+        Erk {
+            tableau,
+            pi,
+            kx: Vec::new(),
+            kv: Vec::new(),
+            xs: Vec::new(),
+            vs: Vec::new(),
+            f: Vec::new(),
+            start: false,
+            end: false,
+            dense: false,
+            first_same_as_last: false,
+            h: 0.0,
+        }
+    }
+
+    /// Evaluates stage `s` of the step `h` from `cur`: its state from the stages before,
+    /// then its derivative.
+    fn stage(
+        &mut self,
+        scene: &Scene,
+        cur: &State,
+        s: usize,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        let t = self.tableau;
+        let h = self.h;
+        let (x, v) = (cur.positions(), cur.velocities());
+        let a = &t.a[s];
+        for i in 0..x.len() {
+            let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
+            for j in (0..s).filter(|&j| a[j] != 0.0) {
+                dx += self.kx[j][i] * a[j];
+                dv += self.kv[j][i] * a[j];
+            }
+            self.xs[i] = x[i] + dx * h;
+            self.vs[i] = v[i] + dv * h;
+        }
+        self.derivative(scene, cur.time() + t.c[s] * h, cur.step() + 1, s, stats)
+    }
+
+    /// Stage `s`'s derivative at `(xs, vs)` at time `t`.
+    fn derivative(
+        &mut self,
+        scene: &Scene,
+        t: Real,
+        step: u64,
+        s: usize,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        forces::total(scene, t, &self.xs, &self.vs, &mut self.f)
+            .map_err(|e| force_failure(step, e))?;
+        stats.force_evaluations += 1;
+        let w = scene.inverse_masses();
+        self.kx[s].copy_from_slice(&self.vs);
+        for ((k, f), &wi) in self.kv[s].iter_mut().zip(&self.f).zip(w) {
+            *k = accel(f, wi);
+        }
+        Ok(())
+    }
+
+    /// The derivative at the last attempt's solution `next`, into stage `stages`.
+    fn end_derivative(
+        &mut self,
+        scene: &Scene,
+        next: &State,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        if !self.end {
+            self.xs.copy_from_slice(next.positions());
+            self.vs.copy_from_slice(next.velocities());
+            let stages = self.tableau.stages;
+            self.derivative(scene, next.time(), next.step() + 1, stages, stats)?;
+            self.end = true;
+        }
+        Ok(())
+    }
+}
+
+impl Scheme for Erk {
+    fn name(&self) -> &'static str {
+        self.tableau.name
+    }
+    fn order(&self) -> u32 {
+        self.tableau.order
+    }
+    fn estimate_order(&self) -> u32 {
+        self.tableau.estimate_order
+    }
+    fn pi(&self) -> Pi {
+        self.pi
+    }
+
+    fn prepare(&mut self, scene: &Scene) {
+        let n = scene.particle_count();
+        let stages = self.tableau.dense_stages;
+        self.kx = vec![vec![Vec3::zeros(); n]; stages];
+        self.kv = vec![vec![Vec3::zeros(); n]; stages];
+        self.xs = vec![Vec3::zeros(); n];
+        self.vs = vec![Vec3::zeros(); n];
+        self.f = vec![Vec3::zeros(); n];
+    }
+
+    fn forget(&mut self) {
+        (self.start, self.first_same_as_last) = (false, false);
+    }
+
+    fn start(
+        &mut self,
+        scene: &Scene,
+        cur: &State,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        if std::mem::take(&mut self.first_same_as_last) {
+            let stages = self.tableau.stages;
+            self.kx.swap(0, stages);
+            self.kv.swap(0, stages);
+            (self.end, self.dense) = (false, false);
+        }
+        if !self.start {
+            self.xs.copy_from_slice(cur.positions());
+            self.vs.copy_from_slice(cur.velocities());
+            self.derivative(scene, cur.time(), cur.step() + 1, 0, stats)?;
+            self.start = true;
+        }
+        Ok(())
+    }
+
+    fn attempt(
+        &mut self,
+        scene: &Scene,
+        cur: &State,
+        next: &mut State,
+        h: Real,
+        tolerance: &Tolerance,
+        stats: &mut StepStats,
+    ) -> Result<Real, StepError> {
+        let t = self.tableau;
+        self.h = h;
+        (self.end, self.dense) = (false, false);
+        for s in 1..t.stages {
+            self.stage(scene, cur, s, stats)?;
+        }
+        let (x, v) = (cur.positions(), cur.velocities());
+        {
+            let (xo, vo) = next.parts_mut();
+            for i in 0..x.len() {
+                let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
+                for j in (0..t.stages).filter(|&j| t.b[j] != 0.0) {
+                    dx += self.kx[j][i] * t.b[j];
+                    dv += self.kv[j][i] * t.b[j];
+                }
+                xo[i] = x[i] + dx * h;
+                vo[i] = v[i] + dv * h;
+            }
+        }
+        next.set_time(cur.time() + h);
+        // Tsit5's estimate weighs the derivative at the solution (first same as last).
+        let uses_end = t.e[t.stages] != 0.0;
+        if uses_end {
+            self.end_derivative(scene, next, stats)?;
+        }
+        let last = if uses_end { t.stages + 1 } else { t.stages };
+        let w = scene.inverse_masses();
+        let (xo, vo) = (next.positions(), next.velocities());
+        let (mut high, mut low, mut n) = (0.0, 0.0, 0usize);
+        for i in (0..x.len()).filter(|&i| w[i] > 0.0) {
+            let combine = |e: &[Real; MAX_STAGES]| {
+                let (mut ex, mut ev) = (Vec3::zeros(), Vec3::zeros());
+                for j in (0..last).filter(|&j| e[j] != 0.0) {
+                    ex += self.kx[j][i] * e[j];
+                    ev += self.kv[j][i] * e[j];
+                }
+                error_squares(tolerance, (&x[i], &v[i]), (&xo[i], &vo[i]), (&ex, &ev))
+            };
+            high += combine(&t.e);
+            if let Some(e3) = &t.e_low {
+                low += combine(e3);
+            }
+            n += 6;
+        }
+        if n == 0 {
+            return Ok(0.0);
+        }
+        let n = n as Real;
+        let err = match t.e_low {
+            // Tsit5: h |e|, RMS.
+            None => h * (high / n).sqrt(),
+            // DOP853: the fifth-order estimate, damped by the third-order one where that is
+            // large (Hairer's code): h |e5|^2 / sqrt(n (|e5|^2 + 0.01 |e3|^2)).
+            Some(_) if high == 0.0 && low == 0.0 => 0.0,
+            Some(_) => h * high / (n * (high + 0.01 * low)).sqrt(),
+        };
+        // A non-finite estimate (an overflowing stage) is a rejection, not an acceptance.
+        Ok(if err.is_nan() { Real::INFINITY } else { err })
+    }
+
+    fn accepted(
+        &mut self,
+        scene: &Scene,
+        next: &State,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        // The end derivative becomes the next start when the next step starts: until then
+        // the stages still describe this step (its dense output).
+        self.end_derivative(scene, next, stats)?;
+        (self.start, self.first_same_as_last) = (true, true);
+        Ok(())
+    }
+
+    fn dense(
+        &mut self,
+        scene: &Scene,
+        cur: &State,
+        next: &State,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        let t = self.tableau;
+        if !self.dense {
+            self.end_derivative(scene, next, stats)?;
+            for s in t.stages + 1..t.dense_stages {
+                self.stage(scene, cur, s, stats)?;
+            }
+            self.dense = true;
+        }
+        Ok(())
+    }
+
+    fn last_step(&self) -> Real {
+        self.h
+    }
+
+    fn at(&self, cur: &State, i: usize, s: Real) -> (Vec3, Vec3) {
+        let t = self.tableau;
+        let mut w = [0.0; MAX_STAGES];
+        (t.weights)(s, &mut w);
+        let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
+        for ((kx, kv), wj) in self.kx.iter().zip(&self.kv).zip(&w[..t.dense_stages]) {
+            dx += kx[i] * *wj;
+            dv += kv[i] * *wj;
+        }
+        (
+            cur.positions()[i] + dx * self.h,
+            cur.velocities()[i] + dv * self.h,
+        )
+    }
+}
+
+/// The [`Integrator`] impl of an adaptive method holding a [`Driver`] in `driver`.
+macro_rules! adaptive_integrator {
+    ($ty:ident, $implicit:expr) => {
+        impl Integrator for $ty {
+            fn name(&self) -> &'static str {
+                self.driver.name()
+            }
+            fn is_implicit(&self) -> bool {
+                $implicit
+            }
+            fn stability_limit(&self) -> Option<Real> {
+                // The controller keeps each internal step stable: no limit on `dt`.
+                None
+            }
+            fn prepare(&mut self, scene: &Scene) {
+                self.driver.prepare(scene);
+            }
+            fn step(
+                &mut self,
+                scene: &Scene,
+                state: &State,
+                out: &mut State,
+                dt: Real,
+            ) -> Result<StepStats, StepError> {
+                self.driver.options = self.options;
+                self.driver.step(scene, state, out, dt)
+            }
+            fn controller(&self) -> Option<ControllerState> {
+                Some(self.driver.controller())
+            }
+            fn set_controller(&mut self, state: ControllerState) {
+                self.driver.set_controller(state);
+            }
+            fn is_adaptive(&self) -> bool {
+                true
+            }
+            fn step_free(
+                &mut self,
+                scene: &Scene,
+                state: &State,
+                out: &mut State,
+                t_end: Real,
+                sample: Option<Real>,
+            ) -> Result<StepStats, StepError> {
+                self.driver.options = self.options;
+                self.driver.step_free(scene, state, out, t_end, sample)
+            }
+            fn interpolate(&self, t: Real, out: &mut State) -> Result<(), StepError> {
+                self.driver.interpolate(t, out)
+            }
+        }
+    };
+}
+#[cfg(feature = "implicit")]
+pub(crate) use adaptive_integrator;
+
+/// Tsitouras 5(4) (`Tsit5`): an explicit fifth-order pair with a fourth-order error
+/// estimate, seven stages of which the last is the first of the next step (six force
+/// evaluations per accepted step), and a free fourth-order dense output. The usual first
+/// choice for non-stiff problems at moderate tolerances (1e-3 to 1e-8).
+///
+/// ```
+/// use mote_core::{AdaptiveOptions, Particle, Scene, Simulation, Tsit5, Vec3};
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let mut scene = Scene::new();
+/// scene.set_gravity(Vec3::new(0.0, -9.8, 0.0))?;
+/// scene.add_particle(Particle::new(Vec3::zeros()))?;
+/// let mut sim = Simulation::new(scene, Tsit5::new(AdaptiveOptions::new(1e-8, 1e-10)));
+/// let stats = sim.step(1.0)?; // one output interval of 1 s, steps chosen inside it
+/// assert!(stats.accepted_steps >= 1);
+/// assert!((sim.state().positions()[0].y + 4.9).abs() < 1e-9);
+/// # Ok(()) }
+/// ```
+#[derive(Debug)]
+pub struct Tsit5 {
+    /// Tolerance and step limits.
+    pub options: AdaptiveOptions,
+    driver: Driver<Erk>,
+}
+
+impl Tsit5 {
+    /// Tsitouras 5(4) with the given options.
+    pub fn new(options: AdaptiveOptions) -> Self {
+        Tsit5 {
+            options,
+            driver: Driver::new(options, Erk::new(&TSIT5, TSIT5_PI)),
+        }
+    }
+}
+
+impl Default for Tsit5 {
+    fn default() -> Self {
+        Tsit5::new(AdaptiveOptions::default())
+    }
+}
+
+/// Hairer's DOPRI5 constants: Lund stabilisation 0.04, ratios 0.2 to 10.
+const TSIT5_PI: Pi = Pi {
+    beta: 0.04,
+    shrink: 0.2,
+    grow: 10.0,
+};
+
+adaptive_integrator!(Tsit5, false);
+
+/// Dormand–Prince 8(5,3) (`Dop853`): an explicit eighth-order pair, twelve stages (and the
+/// derivative at the solution), an error estimate combining fifth- and third-order ones,
+/// and a seventh-order dense output from three more stages (computed only when it is
+/// used: collisions). For tight tolerances (1e-7 and below).
+///
+/// ```
+/// use mote_core::{AdaptiveOptions, Dop853, Particle, Scene, Simulation, Spring, Vec3};
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let mut scene = Scene::new();
+/// scene.add_particles([Particle::new(Vec3::zeros()).pinned(), Particle::new(Vec3::x() * 1.1)])?;
+/// scene.add_spring(Spring::new(0, 1, 1.0).with_rest_length(1.0))?;
+/// let mut sim = Simulation::new(scene, Dop853::new(AdaptiveOptions::new(1e-10, 1e-12)));
+/// sim.step(5.0)?;
+/// let exact = 1.0 + 0.1 * (5.0 as f64).cos();
+/// assert!((sim.state().positions()[1].x - exact).abs() < 1e-9);
+/// # Ok(()) }
+/// ```
+#[derive(Debug)]
+pub struct Dop853 {
+    /// Tolerance and step limits.
+    pub options: AdaptiveOptions,
+    driver: Driver<Erk>,
+}
+
+impl Dop853 {
+    /// Dormand–Prince 8(5,3) with the given options.
+    pub fn new(options: AdaptiveOptions) -> Self {
+        Dop853 {
+            options,
+            driver: Driver::new(options, Erk::new(&DOP853, DOP853_PI)),
+        }
+    }
+}
+
+impl Default for Dop853 {
+    fn default() -> Self {
+        Dop853::new(AdaptiveOptions::default())
+    }
+}
+
+/// Hairer's DOP853 constants: no Lund stabilisation, ratios 1/3 to 6.
+const DOP853_PI: Pi = Pi {
+    beta: 0.0,
+    shrink: 1.0 / 3.0,
+    grow: 6.0,
+};
+
+adaptive_integrator!(Dop853, false);
