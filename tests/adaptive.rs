@@ -15,6 +15,8 @@ const ADAPTIVE: &[&str] = &[
     "dop853",
     #[cfg(feature = "implicit")]
     "trbdf2",
+    #[cfg(feature = "implicit")]
+    "kencarp4",
 ];
 
 fn make(name: &str, options: AdaptiveOptions) -> Box<dyn Integrator> {
@@ -23,6 +25,8 @@ fn make(name: &str, options: AdaptiveOptions) -> Box<dyn Integrator> {
         "dop853" => Box::new(Dop853::new(options)),
         #[cfg(feature = "implicit")]
         "trbdf2" => Box::new(mote::TrBdf2::new(options)),
+        #[cfg(feature = "implicit")]
+        "kencarp4" => Box::new(mote::KenCarp4::new(options)),
         _ => unreachable!(),
     }
 }
@@ -48,6 +52,7 @@ fn with_fixed_steps_the_orders_are_the_designs() {
         ("tsit5", 5.0, 80, 0.15),
         ("dop853", 8.0, 10, 0.5),
         ("trbdf2", 2.0, 200, 0.15),
+        ("kencarp4", 4.0, 100, 0.15),
     ]
     .into_iter()
     .filter(|case| ADAPTIVE.contains(&case.0))
@@ -92,6 +97,7 @@ fn the_estimate_tracks_the_local_error() {
         ("tsit5", 5.0, 0.1),
         ("dop853", 8.0, 0.4),
         ("trbdf2", 3.0, 0.05),
+        ("kencarp4", 4.0, 0.05),
     ]
     .into_iter()
     .filter(|case| ADAPTIVE.contains(&case.0))
@@ -171,7 +177,11 @@ fn sampled_runs_use_the_dense_output() {
     let osc = Oscillator::UNIT;
     let times: Vec<Real> = (0..=200).map(|k| k as Real * 0.025).collect();
     for &name in ADAPTIVE {
-        let rtol = if name == "trbdf2" { 1e-5 } else { 1e-9 };
+        let rtol = match name {
+            "trbdf2" => 1e-5,
+            "kencarp4" => 1e-7,
+            _ => 1e-9,
+        };
         let options = AdaptiveOptions::new(rtol, rtol * 1e-3);
         let mut sim = Simulation::with_boxed(osc.scene(), make(name, options));
         let run = sim.run_sampled(5.0, None, &times, || true).unwrap();

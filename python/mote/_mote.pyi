@@ -92,6 +92,7 @@ _Integrator = Union[
     "BackwardEuler",
     "ImplicitMidpoint",
     "TrBdf2",
+    "KenCarp4",
     str,
 ]
 
@@ -364,6 +365,30 @@ class TrBdf2:
         max_steps: int = 100000,
         options: Optional[NewtonOptions] = None,
     ) -> "TrBdf2": ...
+    @property
+    def rtol(self) -> float: ...
+    @property
+    def atol(self) -> Tuple[float, float]: ...
+    @property
+    def max_steps(self) -> int: ...
+    @property
+    def options(self) -> NewtonOptions: ...
+    @property
+    def is_implicit(self) -> bool: ...
+    @property
+    def is_adaptive(self) -> bool: ...
+
+@final
+class KenCarp4:
+    def __getnewargs_ex__(self) -> Tuple[Tuple[Any, ...], Dict[str, Any]]: ...
+    def __new__(
+        cls,
+        rtol: float = 1e-6,
+        atol: Union[float, Tuple[float, float], None] = None,
+        *,
+        max_steps: int = 100000,
+        options: Optional[NewtonOptions] = None,
+    ) -> "KenCarp4": ...
     @property
     def rtol(self) -> float: ...
     @property

@@ -17,11 +17,21 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence
 import numpy as np
 
 from . import _mote
-from ._errors import ConvergenceError, DivergenceError, MoteError
+from ._errors import ConvergenceError, DivergenceError, MoteError, StepSizeError
 
 #: The engine's integrator registry: names in order, and their labels.
 INTEGRATORS = [name for name, _, _, _ in _mote.integrators()]
 LABELS = {name: label for name, label, _, _ in _mote.integrators()}
+#: The adaptive integrators, swept over their tolerance instead of a step.
+ADAPTIVE = [name for name, _, _, adaptive in _mote.integrators() if adaptive]
+_CLASSES = {"tsit5": "Tsit5", "dop853": "Dop853", "trbdf2": "TrBdf2", "kencarp4": "KenCarp4"}
+#: Relative tolerances of the adaptive sweep (absolute ones 1e-3 of them times the problem's
+#: length scale), 1e-2 ... 1e-13 by half decades.
+RTOLS = [10.0 ** (-k / 2) for k in range(4, 27)]
+QUICK_RTOLS = [1e-3, 1e-5, 1e-7]
+#: A sweep that has not yet reached a largest error of 1e-6 goes on past ``BUDGET`` until a
+#: run takes this long [s]; a run this long is timed once, without a warm-up.
+LONG_BUDGET = 60.0
 #: Steps per sample interval of the sweep (dt = T / (20 n)), log-spaced by 2.
 SWEEP = [2**k for k in range(13)]  # 1 ... 4096
 QUICK_SWEEP = [16, 32, 64, 128]
@@ -86,7 +96,8 @@ def accuracy(
     sweep = QUICK_SWEEP if quick else SWEEP
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    bar = Progress(len(problems) * len(integrators) * len(sweep), progress)
+    rtols = QUICK_RTOLS if quick else RTOLS
+    bar = Progress(len(problems) * sum(len(rtols) if i in ADAPTIVE else len(sweep) for i in integrators), progress)
     runs: List[Dict[str, Any]] = []
     references: Dict[str, Any] = {}
     for name in problems:
@@ -94,24 +105,45 @@ def accuracy(
         reference = problem.reference()
         references[name] = None if reference is None else {"dt": reference[0], "self_convergence": reference[1]}
         for integrator in integrators:
-            slow = False
-            for per_sample in sweep:
-                label = f"{name} {LABELS.get(integrator, integrator)} n={per_sample}"
+            slow, best, wall = False, math.inf, 0.0
+            settings = (QUICK_RTOLS if quick else RTOLS) if integrator in ADAPTIVE else sweep
+            for setting in settings:
+                label = f"{name} {LABELS.get(integrator, integrator)} " + (
+                    f"rtol={setting:.1e}" if integrator in ADAPTIVE else f"n={setting}")
                 if slow:
                     bar.step(label)
                     continue
-                run = problem.measure(integrator, per_sample, repeats=1 if quick else repeats)
+                times = 0 if wall > 1.0 else (1 if quick else repeats)
+                if integrator in ADAPTIVE:
+                    method = getattr(_mote, _CLASSES[integrator])(rtol=setting, atol=1e-3 * setting * problem.length)
+                    run = problem.measure(method, 1, repeats=times)
+                    run["rtol"] = setting
+                else:
+                    run = problem.measure(integrator, setting, repeats=times)
+                    run["rtol"] = None
                 run["integrator"] = integrator
                 runs.append(run)
-                slow = run["wall"] > BUDGET
+                wall = run["wall"]
+                if run["failure"] is None:
+                    best = min(best, run["max_error"])
+                slow = wall > BUDGET and (best <= 1e-6 or wall > LONG_BUDGET or quick)
                 bar.step(label)
     orders = {
-        p: {i: fitted_order([r for r in runs if r["problem"] == p and r["integrator"] == i]) for i in integrators}
+        p: {i: fitted_order([r for r in runs if r["problem"] == p and r["integrator"] == i])
+            for i in integrators if i not in ADAPTIVE}
         for p in problems
     }
+    def best(p: str, t: float, adaptive: Optional[bool] = None) -> Optional[Dict[str, Any]]:
+        pool = [r for r in runs if r["problem"] == p and (adaptive is None or (r["integrator"] in ADAPTIVE) == adaptive)]
+        return _name(cheapest(pool, t))
     result = {"runs": runs, "orders": orders, "references": references,
-              "cheapest": {p: {str(t): _name(cheapest([r for r in runs if r["problem"] == p], t)) for t in (1e-3, 1e-6)}
-                           for p in problems}}
+              "cheapest": {p: {str(t): best(p, t) for t in (1e-3, 1e-6)} for p in problems},
+              "adaptive_against_fixed": {
+                  p: {str(t): _speedup(best(p, t, False), best(p, t, True)) for t in (1e-3, 1e-6)} for p in problems},
+              "smallest_error": {
+                  p: {i: min((r["max_error"] for r in runs if r["problem"] == p and r["integrator"] == i
+                              and r["failure"] is None), default=None) for i in integrators}
+                  for p in problems}}
     _write_csv(out / "accuracy.csv", runs)
     (out / "accuracy.json").write_text(json.dumps(result, indent=1, default=_json))
     (out / "accuracy.md").write_text(_accuracy_markdown(result, problems, integrators))
@@ -122,7 +154,24 @@ def accuracy(
 def _name(run: Optional[Dict[str, Any]]) -> Optional[Dict[str, Any]]:
     if run is None:
         return None
-    return {"integrator": run["integrator"], "dt": run["dt"], "wall": run["wall"], "max_error": run["max_error"]}
+    return {"integrator": run["integrator"], "dt": run["dt"], "rtol": run.get("rtol"), "wall": run["wall"],
+            "max_error": run["max_error"]}
+
+
+def _speedup(fixed: Optional[Dict[str, Any]], adaptive: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+    """The cheapest fixed-step and adaptive runs to one accuracy, and the ratio of their
+    times (how many times faster the adaptive one is; None where either never got there)."""
+    ratio = None
+    if fixed is not None and adaptive is not None and adaptive["wall"] > 0:
+        ratio = fixed["wall"] / adaptive["wall"]
+    return {"fixed": fixed, "adaptive": adaptive, "speedup": ratio}
+
+
+def _setting(run: Dict[str, Any]) -> str:
+    """How a run was asked for: its step, or its tolerance."""
+    if run.get("rtol") is not None:
+        return f"rtol {run['rtol']:.0e}, mean dt {run['dt']:.1e} s"
+    return f"dt {run['dt']:.1e} s"
 
 
 def _json(value: Any) -> Any:
@@ -152,29 +201,45 @@ def _fmt(x: Optional[float], spec: str = ".2e") -> str:
 def _accuracy_markdown(result: Dict[str, Any], problems: Sequence[str], integrators: Sequence[str]) -> str:
     lines = ["# Accuracy: error against run time", "",
              "Errors are position errors relative to each problem's length scale; time is the fastest of the repeats.", ""]
-    lines += ["## Measured convergence order (slope of log error against log dt)", "",
+    fixed = [i for i in integrators if i not in ADAPTIVE]
+    lines += ["## Measured convergence order of the fixed-step methods (slope of log error against log dt)", "",
+              "| problem | " + " | ".join(LABELS.get(i, i) for i in fixed) + " |",
+              "|---|" + "---|" * len(fixed)]
+    for p in problems:
+        lines.append(f"| {p} | " + " | ".join(_fmt(result["orders"][p][i], ".2f") for i in fixed) + " |")
+    lines += ["", "## Adaptive against fixed steps: the cheapest run of each kind to a largest error", "",
+              "| problem | error | cheapest fixed step | cheapest adaptive | adaptive faster by |",
+              "|---|---|---|---|---|"]
+    for p in problems:
+        for t in ("0.001", "1e-06"):
+            c = result["adaptive_against_fixed"][p][t]
+            cell = lambda r: "none" if r is None else f"{LABELS.get(r['integrator'], r['integrator'])} ({_setting(r)}, {r['wall'] * 1e3:.3g} ms)"
+            lines.append(f"| {p} | {float(t):.0e} | {cell(c['fixed'])} | {cell(c['adaptive'])} | "
+                         f"{'-' if c['speedup'] is None else format(c['speedup'], '.2f') + 'x'} |")
+    lines += ["", "## Smallest largest error reached", "",
               "| problem | " + " | ".join(LABELS.get(i, i) for i in integrators) + " |",
               "|---|" + "---|" * len(integrators)]
     for p in problems:
-        lines.append(f"| {p} | " + " | ".join(_fmt(result["orders"][p][i], ".2f") for i in integrators) + " |")
+        lines.append(f"| {p} | " + " | ".join(_fmt(result["smallest_error"][p][i], ".1e") for i in integrators) + " |")
     lines += ["", "## Cheapest integrator reaching a largest error of 1e-3 and of 1e-6", "",
               "| problem | at 1e-3 | at 1e-6 |", "|---|---|---|"]
     for p in problems:
         cells = []
         for t in ("0.001", "1e-06"):
             c = result["cheapest"][p][t]
-            cells.append("none" if c is None else f"{LABELS.get(c['integrator'], c['integrator'])} (dt {c['dt']:.1e} s, {c['wall'] * 1e3:.3g} ms)")
+            cells.append("none" if c is None else f"{LABELS.get(c['integrator'], c['integrator'])} ({_setting(c)}, {c['wall'] * 1e3:.3g} ms)")
         lines.append(f"| {p} | {cells[0]} | {cells[1]} |")
     for p in problems:
         ref = result["references"][p]
         truth = "exact solution" if ref is None else f"reference RK4 at dt = {ref['dt']:.2e} s, self-convergence {ref['self_convergence']:.1e}"
         lines += ["", f"## {p} ({truth})", "",
-                  "| integrator | dt [s] | final error | max error | energy drift | time [ms] | force evals | Newton its | outcome |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "| integrator | dt [s] (adaptive: mean) | rtol | steps (rejected) | final error | max error | energy drift | time [ms] | force evals | Newton its | outcome |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in (r for r in result["runs"] if r["problem"] == p):
             outcome = "ok" if r["failure"] is None else (f"diverged at step {r['failed_at']}" if r["failed_at"] else r["failure"])
             lines.append(
-                f"| {LABELS.get(r['integrator'], r['integrator'])} | {r['dt']:.2e} | {_fmt(r['final_error'])} | {_fmt(r['max_error'])} | "
+                f"| {LABELS.get(r['integrator'], r['integrator'])} | {r['dt']:.2e} | {_fmt(r.get('rtol'), '.0e')} | "
+                f"{r['steps']} ({r.get('rejected_steps', 0)}) | {_fmt(r['final_error'])} | {_fmt(r['max_error'])} | "
                 f"{_fmt(r['energy_drift'], '.1e')} | {r['wall'] * 1e3:.3f} | {r['force_evaluations']} | {r['newton_iterations']} | {outcome} |")
     return "\n".join(lines) + "\n"
 
@@ -259,6 +324,8 @@ def _run_cell(make_scene: Callable[[], _mote.Scene], integrator: str, dt: float,
         cell.update(outcome="diverged", step=e.step, detail=f"diverged at step {e.step}")
     except ConvergenceError as e:
         cell.update(outcome="newton", step=e.step, detail=f"Newton: {e.iterations} iterations, residual {e.residual:.1e} at step {e.step}")
+    except StepSizeError as e:
+        cell.update(outcome="step limit", step=e.step, detail=str(e).split(";")[0])
     except MoteError as e:
         cell.update(outcome="error", detail=str(e))
     cell["wall"] = time.perf_counter() - started
@@ -374,14 +441,15 @@ def stability(out: "str | Path" = "report", quick: bool = False, progress: bool 
     return result
 
 
-_SYMBOL = {"stable": "ok", "unbounded": "grew", "diverged": "div", "newton": "N", "error": "err"}
+_SYMBOL = {"stable": "ok", "unbounded": "grew", "diverged": "div", "newton": "N", "step limit": "lim", "error": "err"}
 
 
 def _stability_markdown(result, scenes, ks, dts) -> str:
     lines = ["# Stability on stiff and extreme cases", "",
              f"Each cell: {result['steps']} steps. `ok E` stable and bounded with E(T)/E(0) = E (E the energy scale, "
              f"kinetic + spring + |gravitational|); `grew E` finite but E grew more than {UNBOUNDED:g} times; `div n` diverged at step n "
-             "(non-finite value or energy x1e3 in one step, a typed error); `N n` Newton did not converge at step n. "
+             "(non-finite value or energy x1e3 in one step, a typed error); `N n` Newton did not converge at step n; "
+             "`lim n` an adaptive method used its 100,000 internal steps in step n (an explicit one on a stiff scene). "
              "No cell leaves NaN in the state.", ""]
     for scene in scenes:
         lines += [f"## {scene}", "", "| integrator | k [N] | " + " | ".join(f"dt {dt:g} s" for dt in dts) + " |",
@@ -413,10 +481,10 @@ def _stability_plots(out: Path, cells, scenes, ks, dts) -> None:
         return
     from matplotlib.colors import ListedColormap
 
-    code = {"stable": 0, "newton": 1, "unbounded": 2, "diverged": 2, "error": 3}
+    code = {"stable": 0, "newton": 1, "step limit": 1, "unbounded": 2, "diverged": 2, "error": 3}
     cmap = ListedColormap(["#4caf50", "#ff9800", "#e53935", "#555555"])
     for scene in scenes:
-        fig, axes = plt.subplots(2, 3, figsize=(11, 6), sharex=True, sharey=True)
+        fig, axes = plt.subplots(3, 3, figsize=(11, 9), sharex=True, sharey=True)
         for ax, integrator in zip(axes.flat, INTEGRATORS):
             grid = np.array([[code[next(c for c in cells if c["scene"] == scene and c["stiffness"] == k and c["dt"] == dt
                                          and c["integrator"] == integrator)["outcome"]] for dt in dts] for k in ks])
@@ -428,7 +496,7 @@ def _stability_plots(out: Path, cells, scenes, ks, dts) -> None:
             ax.set_xlabel("dt [s]")
         for ax in axes[:, 0]:
             ax.set_ylabel("k [N]")
-        fig.suptitle(f"stability: {scene} (green stable, orange Newton failed, red diverged or unbounded)")
+        fig.suptitle(f"stability: {scene} (green stable, orange Newton failed or step limit, red diverged or unbounded)")
         fig.tight_layout()
         fig.savefig(out / f"stability_{scene.replace(' ', '_')}.png", dpi=100)
         plt.close(fig)

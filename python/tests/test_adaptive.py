@@ -10,10 +10,10 @@ import mote
 import mote.problems as problems
 from conftest import oscillator
 
-ADAPTIVE = [mote.Tsit5, mote.Dop853, mote.TrBdf2]
+ADAPTIVE = [mote.Tsit5, mote.Dop853, mote.TrBdf2, mote.KenCarp4]
 
 
-@pytest.mark.parametrize("name, cls", [("tsit5", mote.Tsit5), ("dop853", mote.Dop853), ("trbdf2", mote.TrBdf2)])
+@pytest.mark.parametrize("name, cls", [("tsit5", mote.Tsit5), ("dop853", mote.Dop853), ("trbdf2", mote.TrBdf2), ("kencarp4", mote.KenCarp4)])
 def test_by_class_and_by_name(name, cls):
     by_name = mote.Simulation(oscillator(), name)
     assert isinstance(by_name.integrator, cls) and by_name.integrator.is_adaptive
@@ -30,7 +30,7 @@ def test_t_eval_samples_by_dense_output(cls):
     """201 samples of the oscillator in far fewer steps, each within 100 rtol of x = l +
     0.1 cos t (the tolerance is relative to the position, about 1.1 m; 100 covers the
     second-order TR-BDF2's global error, see tests/adaptive.rs)."""
-    rtol = 1e-5 if cls is mote.TrBdf2 else 1e-9
+    rtol = {mote.TrBdf2: 1e-5, mote.KenCarp4: 1e-7}.get(cls, 1e-9)
     sim = mote.Simulation(oscillator(), cls(rtol=rtol, atol=rtol * 1e-3))
     times = np.linspace(0.0, 5.0, 201)
     run = sim.run(5.0, t_eval=times)

@@ -138,7 +138,7 @@ def test_integrator_names_and_options():
     names = [name for name, _, _, _ in mote.integrators()]
     assert names == [
         "forward_euler", "symplectic_euler", "velocity_verlet", "rk4", "tsit5", "dop853",
-        "backward_euler", "implicit_midpoint", "trbdf2",
+        "backward_euler", "implicit_midpoint", "trbdf2", "kencarp4",
     ]
     for name in names:
         assert mote.Simulation(oscillator(), name).step(0.01).steps == 1

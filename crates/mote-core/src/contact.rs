@@ -472,7 +472,7 @@ pub(crate) fn crossings(
 /// `found` particles, moving along `path(i, s)`, touches its collider: the root of its
 /// signed distance along the path (Illinois' regula falsi), bracketed by the swept
 /// segment's hit and samples up to the step's end, located to [`EVENT_TOLERANCE`] on the
-/// inside (so that the response sees the contact). `None` if no path enters.
+/// inside. Returns `(s, particle, collider)`, or `None` if no path enters.
 pub(crate) fn first_touch(
     pass: &CollisionPass,
     scene: &Scene,
@@ -480,14 +480,14 @@ pub(crate) fn first_touch(
     dt: Real,
     found: &[(usize, usize, Real)],
     path: &dyn Fn(usize, Real) -> Vec3,
-) -> Option<Real> {
+) -> Option<(Real, usize, usize)> {
     let t0 = state.time();
-    let mut first: Option<Real> = None;
+    let mut first: Option<(Real, usize, usize)> = None;
     for &(i, c, s_hit) in found {
         let collider = &pass.colliders[c];
         let r = scene.radius(i);
         let gap = |s: Real| collider.signed_distance(&path(i, s), t0 + s * dt) - r;
-        let limit = first.unwrap_or(1.0);
+        let limit = first.map_or(1.0, |f| f.0);
         // The bracket: the last sample outside before the first inside.
         let (mut lo, mut glo) = (0.0, gap(0.0));
         let mut samples = [limit; EVENT_SAMPLES + 2];
@@ -536,11 +536,36 @@ pub(crate) fn first_touch(
                 side = 1;
             }
         }
-        if first.is_none_or(|f| hi < f) {
-            first = Some(hi);
+        if first.is_none_or(|f| hi < f.0) {
+            first = Some((hi, i, c));
         }
     }
     first
+}
+
+/// The response of particle `i` at `(x, v)`, touching collider `c` at time `t` (a located
+/// event): moved out to the skin along the surface normal, and its velocity relative to the
+/// surface answered by the material if it approaches.
+pub(crate) fn respond_at(
+    pass: &CollisionPass,
+    scene: &Scene,
+    (i, c): (usize, usize),
+    (x, v): (&mut Vec3, &mut Vec3),
+    t: Real,
+    stats: &mut StepStats,
+) {
+    let Some((target, n)) = pass.push_out(c, x, t, scene.radius(i)) else {
+        return;
+    };
+    *x = target;
+    let collider = &pass.colliders[c];
+    let u = collider.surface_velocity(x, t);
+    let rel = *v - u;
+    if rel.dot(&n) < 0.0 {
+        stats.contacts += 1;
+        let material = collider.material;
+        *v = u + respond(material.response, material.friction, &rel, &n);
+    }
 }
 
 /// A particle's motion over what remains of a step: from `(x0, v0)` to `(x1, v1)`.

@@ -60,7 +60,7 @@ pub use forces::{Coupling, Force, Jacobian};
 pub use integrate::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};
 #[cfg(feature = "implicit")]
 pub use integrate::{
-    BackwardEuler, Hessian, ImplicitMidpoint, LinearSolver, NewtonOptions, TrBdf2,
+    BackwardEuler, Hessian, ImplicitMidpoint, KenCarp4, LinearSolver, NewtonOptions, TrBdf2,
 };
 pub use integrate::{ForwardEuler, Integrator, Rk4, SymplecticEuler, VelocityVerlet};
 pub use math::{Mat3, Real, Vec3};

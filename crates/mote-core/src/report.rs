@@ -124,6 +124,44 @@ fn bouncing_exact(t: Real) -> Vec<Vec3> {
     }
 }
 
+/// The stiff chain: 20 particles of 10 g, k = 1e5 N, l = 0.05 m, c = 0.01 N s/m.
+const CHAIN_N: usize = 20;
+const CHAIN_K: Real = 1e5;
+const CHAIN_M: Real = 0.01;
+const CHAIN_L: Real = 0.05;
+const CHAIN_C: Real = 0.01;
+
+/// The stiff chain's exact motion. It hangs and moves along y only, every spring stretched,
+/// so its dynamics are linear: `m y'' = -(k/l) L (y - y_eq) - c L y'` with `L` the chain's
+/// Laplacian (anchor fixed, tip free). Spring stiffness and damping share `L`, so its
+/// eigenvectors decouple the modes: each a damped oscillator with `w0^2 = k lambda / (l m)`
+/// and decay rate `c lambda / (2 m)`, released from rest at the rest-length shape.
+fn chain_exact(t: Real) -> Vec<Vec3> {
+    let n = CHAIN_N;
+    let laplacian = nalgebra::DMatrix::from_fn(n, n, |i, j| match (i, j) {
+        _ if i == j && i + 1 == n => 1.0,
+        _ if i == j => 2.0,
+        _ if i.abs_diff(j) == 1 => -1.0,
+        _ => 0.0,
+    });
+    let eigen = nalgebra::SymmetricEigen::new(laplacian);
+    let equilibrium = crate::problems::chain_equilibrium(n, CHAIN_K, CHAIN_M, CHAIN_L);
+    let start = nalgebra::DVector::from_fn(n, |i, _| {
+        -((i + 1) as Real) * CHAIN_L - equilibrium[i + 1].y
+    });
+    let mut modes = eigen.eigenvectors.transpose() * start;
+    for (q, &lambda) in modes.iter_mut().zip(eigen.eigenvalues.iter()) {
+        let w0 = (CHAIN_K * lambda / (CHAIN_L * CHAIN_M)).sqrt();
+        let decay = CHAIN_C * lambda / (2.0 * CHAIN_M);
+        let wd = (w0 * w0 - decay * decay).sqrt();
+        *q *= (-decay * t).exp() * ((wd * t).cos() + decay / wd * (wd * t).sin());
+    }
+    let y = eigen.eigenvectors * modes;
+    std::iter::once(Vec3::zeros())
+        .chain((0..n).map(|i| Vec3::new(0.0, equilibrium[i + 1].y + y[i], 0.0)))
+        .collect()
+}
+
 /// The problem called `name`, or `None`.
 ///
 /// ```
@@ -181,16 +219,19 @@ pub fn problem(name: &str) -> Option<Problem> {
             p("elastic_pendulum", scene, 2.0, 1.0, true, None)
         }
         "stiff_chain" => {
-            let (n, k, m, l) = (20, 1e5, 0.01, 0.05);
-            let scene = chain(n, k, 0.01, m, l).expect("valid chain");
+            let (n, k, m, l) = (CHAIN_N, CHAIN_K, CHAIN_M, CHAIN_L);
+            let scene = chain(n, k, CHAIN_C, m, l).expect("valid chain");
             // Its motion is the static sag of the tip, m g l n (n + 1) / (2 k) = 1e-5 m:
             // errors are relative to that, not to the chain's length.
             let sag = m * GRAVITY.norm() * l * (n * (n + 1)) as Real / (2.0 * k);
-            Problem {
-                // Its fastest mode (w = 2.8e4 rad/s) needs a finer reference step.
-                reference_steps: 8 * REFERENCE_STEPS,
-                ..p("stiff_chain", scene, 2.0, sag, false, None)
-            }
+            p(
+                "stiff_chain",
+                scene,
+                2.0,
+                sag,
+                false,
+                Some(chain_exact as fn(Real) -> Vec<Vec3>),
+            )
         }
         #[cfg(feature = "collision")]
         "bouncing_ball" => {
@@ -355,10 +396,12 @@ pub struct Run {
     pub problem: &'static str,
     /// Integrator name.
     pub integrator: &'static str,
-    /// Step \[s\].
+    /// Step \[s\] (for an adaptive method, the mean of the steps it took).
     pub dt: Real,
-    /// Steps taken.
+    /// Steps taken (for an adaptive method, its accepted steps).
     pub steps: u64,
+    /// Steps an adaptive method rejected.
+    pub rejected_steps: u64,
     /// Position error at the final time, relative to the length scale (NaN if diverged).
     pub final_error: Real,
     /// Largest position error over the sample times, relative (NaN if diverged).
@@ -378,8 +421,11 @@ pub struct Run {
 }
 
 /// Runs `problem` with the integrator `make` builds at `per_sample` steps per sample interval
-/// (dt = T / (SAMPLES per_sample)), `repeats` times after a warm-up, against `truth` (from
-/// [`Problem::truth`]).
+/// (dt = T / (SAMPLES per_sample)), `repeats` times after a warm-up (`repeats = 0`: once,
+/// without one: for runs long enough not to need it), against `truth` (from
+/// [`Problem::truth`]). An adaptive integrator takes the steps its tolerance needs instead
+/// (`per_sample` is not used) and records the samples by dense output
+/// ([`Simulation::run_sampled`]).
 pub fn measure(
     problem: &Problem,
     make: &dyn Fn() -> Box<dyn Integrator>,
@@ -401,16 +447,45 @@ pub fn measure_while(
     keep_going: &mut dyn FnMut() -> bool,
 ) -> Option<Run> {
     let dt = problem.duration / (SAMPLES * per_sample) as Real;
+    let times: Vec<Real> = (0..=SAMPLES)
+        .map(|k| problem.duration * k as Real / SAMPLES as Real)
+        .collect();
     let mut best = Duration::MAX;
     let mut result = None;
-    for _ in 0..repeats.max(1) + 1 {
+    for _ in 0..repeats + 1 {
         let mut sim = Simulation::with_boxed(problem.scene.clone(), make());
         sim.set_stability_check(StabilityCheck::Ignore);
         let e0 = sim.energy().total();
         let started = Instant::now();
+        let error = |positions: &[Vec3], expected: &[Vec3]| {
+            let worst = positions
+                .iter()
+                .zip(expected)
+                .map(|(p, q)| (p - q).norm())
+                .fold(0.0, Real::max);
+            worst / problem.length
+        };
         let mut errors = Vec::with_capacity(SAMPLES);
         let mut outcome = Ok(crate::stats::StepStats::default());
-        for expected in &truth[1..=SAMPLES] {
+        let adaptive = sim.integrator().is_adaptive();
+        if adaptive {
+            // Every sample by dense output, in one run.
+            let n = sim.state().particle_count();
+            match sim.run_sampled(problem.duration, None, &times, &mut *keep_going) {
+                Ok(run) if run.times.len() < times.len() => return None,
+                Ok(run) => {
+                    for (k, expected) in truth.iter().enumerate().skip(1) {
+                        errors.push(error(&run.positions[k * n..(k + 1) * n], expected));
+                    }
+                    outcome = Ok(run.stats);
+                }
+                Err(failed) if matches!(failed.error, StepError::Interrupted { .. }) => {
+                    return None;
+                }
+                Err(failed) => outcome = Err(failed.error),
+            }
+        }
+        for expected in truth[1..=SAMPLES].iter().filter(|_| !adaptive) {
             match advance_while(&mut sim, dt, per_sample as u64, keep_going) {
                 Err(StepError::Interrupted { .. }) => return None,
                 Ok(stats) => {
@@ -423,14 +498,7 @@ pub fn measure_while(
                     break;
                 }
             }
-            let error = sim
-                .state()
-                .positions()
-                .iter()
-                .zip(expected)
-                .map(|(p, q)| (p - q).norm())
-                .fold(0.0, Real::max);
-            errors.push(error / problem.length);
+            errors.push(error(sim.state().positions(), expected));
         }
         let elapsed = started.elapsed();
         best = best.min(elapsed);
@@ -438,8 +506,17 @@ pub fn measure_while(
             Ok(stats) => Run {
                 problem: problem.name,
                 integrator: sim.integrator().name(),
-                dt,
-                steps: stats.steps,
+                dt: if sim.integrator().is_adaptive() {
+                    problem.duration / stats.accepted_steps.max(1) as Real
+                } else {
+                    dt
+                },
+                steps: if sim.integrator().is_adaptive() {
+                    stats.accepted_steps
+                } else {
+                    stats.steps
+                },
+                rejected_steps: stats.rejected_steps,
                 final_error: *errors.last().unwrap_or(&Real::NAN),
                 max_error: errors.iter().copied().fold(0.0, Real::max),
                 energy_drift: if problem.conserves_energy {
@@ -466,6 +543,7 @@ pub fn measure_while(
                     integrator: sim.integrator().name(),
                     dt,
                     steps: sim.state().step(),
+                    rejected_steps: 0,
                     final_error: Real::NAN,
                     max_error: Real::NAN,
                     energy_drift: Real::NAN,

@@ -8,7 +8,7 @@ use crate::math::{Real, Vec3};
 /// A state is produced by [`crate::Scene::initial_state`] and advanced by an
 /// [`crate::Integrator`]; changing it through the `_mut` accessors is allowed and makes
 /// integrators drop any value they cached from the previous step.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct State {
     t: Real,
     step: u64,
@@ -16,6 +16,27 @@ pub struct State {
     v: Vec<Vec3>,
     /// Non-zero when this state was written by an integrator that may have cached values for it.
     pub(crate) stamp: u64,
+}
+
+impl Clone for State {
+    fn clone(&self) -> Self {
+        State {
+            t: self.t,
+            step: self.step,
+            x: self.x.clone(),
+            v: self.v.clone(),
+            stamp: self.stamp,
+        }
+    }
+
+    /// Copies `source` into the arrays already held (no allocation when the sizes match).
+    fn clone_from(&mut self, source: &Self) {
+        self.t = source.t;
+        self.step = source.step;
+        self.x.clone_from(&source.x);
+        self.v.clone_from(&source.v);
+        self.stamp = source.stamp;
+    }
 }
 
 impl State {

@@ -3,7 +3,7 @@
 use mote_core::integrate::INTEGRATORS;
 use mote_core::{
     AdaptiveOptions, BackwardEuler, Dop853, ForwardEuler, Hessian, ImplicitMidpoint, Integrator,
-    LinearSolver, NewtonOptions, Real, Rk4, SymplecticEuler, Tolerance, TrBdf2, Tsit5,
+    KenCarp4, LinearSolver, NewtonOptions, Real, Rk4, SymplecticEuler, Tolerance, TrBdf2, Tsit5,
     VelocityVerlet,
 };
 use pyo3::prelude::*;
@@ -23,6 +23,7 @@ pub enum Spec {
     Tsit5(AdaptiveOptions),
     Dop853(AdaptiveOptions),
     TrBdf2(AdaptiveOptions, NewtonOptions),
+    KenCarp4(AdaptiveOptions, NewtonOptions),
 }
 
 impl Spec {
@@ -37,6 +38,7 @@ impl Spec {
             Spec::Tsit5(o) => Box::new(Tsit5::new(o)),
             Spec::Dop853(o) => Box::new(Dop853::new(o)),
             Spec::TrBdf2(o, n) => Box::new(TrBdf2::with_newton(o, n)),
+            Spec::KenCarp4(o, n) => Box::new(KenCarp4::with_newton(o, n)),
         }
     }
 }
@@ -77,6 +79,11 @@ pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny
                 PyTrBdf2(AdaptiveOptions::default(), NewtonOptions::default()),
             )?
             .into_any(),
+            "kencarp4" => Bound::new(
+                py,
+                PyKenCarp4(AdaptiveOptions::default(), NewtonOptions::default()),
+            )?
+            .into_any(),
             _ => {
                 return Err(errors::input(
                     py,
@@ -107,6 +114,8 @@ pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny
         Spec::Dop853(m.get().0)
     } else if let Ok(m) = obj.cast::<PyTrBdf2>() {
         Spec::TrBdf2(m.get().0, m.get().1)
+    } else if let Ok(m) = obj.cast::<PyKenCarp4>() {
+        Spec::KenCarp4(m.get().0, m.get().1)
     } else {
         return Err(errors::input(
             py,
@@ -638,80 +647,94 @@ adaptive_explicit!(
     "Dormand-Prince 8(5,3): an adaptive explicit eighth-order method for tight tolerances, with a seventh-order dense output; options as Tsit5."
 );
 
-/// TR-BDF2: an adaptive, L-stable, second-order implicit method for stiff scenes (two Newton
-/// solves per step, sharing backward Euler's sparse Cholesky); `rtol`, `atol` and `max_steps`
-/// as Tsit5, and the Newton `options` (their position tolerance an upper bound).
-#[pyclass(name = "TrBdf2", module = "mote", frozen)]
-pub struct PyTrBdf2(pub AdaptiveOptions, pub NewtonOptions);
+macro_rules! adaptive_implicit {
+    ($py:ident, $name:literal, $doc:literal) => {
+        #[doc = $doc]
+        #[pyclass(name = $name, module = "mote", frozen)]
+        pub struct $py(pub AdaptiveOptions, pub NewtonOptions);
 
-#[pymethods]
-impl PyTrBdf2 {
-    #[new]
-    #[pyo3(signature = (rtol = 1e-6, atol = None, *, max_steps = 100_000, options = None))]
-    fn new(
-        py: Python<'_>,
-        rtol: Real,
-        atol: Option<&Bound<'_, PyAny>>,
-        max_steps: u64,
-        options: Option<PyNewtonOptions>,
-    ) -> PyResult<Self> {
-        let default = 1e-9f64.into_pyobject(py)?.into_any();
-        Ok(PyTrBdf2(
-            adaptive_options(py, rtol, atol.unwrap_or(&default), max_steps)?,
-            options.map(|o| o.0).unwrap_or_default(),
-        ))
-    }
+        #[pymethods]
+        impl $py {
+            #[new]
+            #[pyo3(signature = (rtol = 1e-6, atol = None, *, max_steps = 100_000, options = None))]
+            fn new(
+                py: Python<'_>,
+                rtol: Real,
+                atol: Option<&Bound<'_, PyAny>>,
+                max_steps: u64,
+                options: Option<PyNewtonOptions>,
+            ) -> PyResult<Self> {
+                let default = 1e-9f64.into_pyobject(py)?.into_any();
+                Ok($py(
+                    adaptive_options(py, rtol, atol.unwrap_or(&default), max_steps)?,
+                    options.map(|o| o.0).unwrap_or_default(),
+                ))
+            }
 
-    /// Relative tolerance.
-    #[getter]
-    fn rtol(&self) -> Real {
-        self.0.tolerance.rtol
-    }
+            /// Relative tolerance.
+            #[getter]
+            fn rtol(&self) -> Real {
+                self.0.tolerance.rtol
+            }
 
-    /// Absolute tolerances (positions [m], velocities [m/s]).
-    #[getter]
-    fn atol(&self) -> (Real, Real) {
-        (
-            self.0.tolerance.atol_position,
-            self.0.tolerance.atol_velocity,
-        )
-    }
+            /// Absolute tolerances (positions [m], velocities [m/s]).
+            #[getter]
+            fn atol(&self) -> (Real, Real) {
+                (
+                    self.0.tolerance.atol_position,
+                    self.0.tolerance.atol_velocity,
+                )
+            }
 
-    /// The most internal steps one step may take.
-    #[getter]
-    fn max_steps(&self) -> u64 {
-        self.0.max_steps
-    }
+            /// The most internal steps one step may take.
+            #[getter]
+            fn max_steps(&self) -> u64 {
+                self.0.max_steps
+            }
 
-    /// The Newton options.
-    #[getter]
-    fn options(&self) -> PyNewtonOptions {
-        PyNewtonOptions(self.1)
-    }
+            /// The Newton options.
+            #[getter]
+            fn options(&self) -> PyNewtonOptions {
+                PyNewtonOptions(self.1)
+            }
 
-    fn __repr__(&self) -> String {
-        format!(
-            "mote.TrBdf2({}, options={})",
-            adaptive_repr(&self.0),
-            PyNewtonOptions(self.1).__repr__()
-        )
-    }
+            fn __repr__(&self) -> String {
+                format!(
+                    "mote.{}({}, options={})",
+                    $name,
+                    adaptive_repr(&self.0),
+                    PyNewtonOptions(self.1).__repr__()
+                )
+            }
 
-    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        let kwargs = adaptive_kwargs(py, &self.0)?;
-        kwargs.set_item("options", PyNewtonOptions(self.1))?;
-        (PyTuple::empty(py), kwargs).into_pyobject(py)
-    }
+            fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+                let kwargs = adaptive_kwargs(py, &self.0)?;
+                kwargs.set_item("options", PyNewtonOptions(self.1))?;
+                (PyTuple::empty(py), kwargs).into_pyobject(py)
+            }
 
-    /// Whether the method solves a system each step (True).
-    #[getter]
-    fn is_implicit(&self) -> bool {
-        true
-    }
+            /// Whether the method solves a system each step (True).
+            #[getter]
+            fn is_implicit(&self) -> bool {
+                true
+            }
 
-    /// Whether the method chooses its own steps (True).
-    #[getter]
-    fn is_adaptive(&self) -> bool {
-        true
-    }
+            /// Whether the method chooses its own steps (True).
+            #[getter]
+            fn is_adaptive(&self) -> bool {
+                true
+            }
+        }
+    };
 }
+
+adaptive_implicit!(
+    PyTrBdf2,
+    "TrBdf2",
+    "TR-BDF2: an adaptive, L-stable, second-order implicit method for stiff scenes (two Newton solves per step, sharing backward Euler's sparse Cholesky); `rtol`, `atol` and `max_steps` as Tsit5, and the Newton `options` (their position tolerance an upper bound)."
+);
+adaptive_implicit!(
+    PyKenCarp4,
+    "KenCarp4",
+    "KenCarp4 (ESDIRK4(3)6L[2]SA): an adaptive, L-stable, fourth-order implicit method (five Newton solves per step); options as TrBdf2."
+);

@@ -33,6 +33,7 @@ fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<integrators::PyTsit5>()?;
     m.add_class::<integrators::PyDop853>()?;
     m.add_class::<integrators::PyTrBdf2>()?;
+    m.add_class::<integrators::PyKenCarp4>()?;
     m.add_class::<integrators::PyNewtonOptions>()?;
     m.add_class::<integrators::PyHessian>()?;
     m.add_class::<integrators::PyLinearSolver>()?;

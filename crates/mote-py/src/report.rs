@@ -86,8 +86,9 @@ impl PyProblem {
         })
     }
 
-    /// One run at `per_sample` steps per sample interval, the fastest of `repeats` after a
-    /// warm-up; a dict of the Rust `report::Run`.
+    /// One run at `per_sample` steps per sample interval (an adaptive integrator takes its own
+    /// steps and samples by dense output), the fastest of `repeats` after a warm-up
+    /// (`repeats=0`: one run, no warm-up); a dict of the Rust `report::Run`.
     #[pyo3(signature = (integrator, per_sample, repeats = 3))]
     fn measure<'py>(
         &mut self,
@@ -141,6 +142,7 @@ impl PyProblem {
         d.set_item("integrator", run.integrator)?;
         d.set_item("dt", run.dt)?;
         d.set_item("steps", run.steps)?;
+        d.set_item("rejected_steps", run.rejected_steps)?;
         d.set_item("final_error", run.final_error)?;
         d.set_item("max_error", run.max_error)?;
         d.set_item("energy_drift", run.energy_drift)?;

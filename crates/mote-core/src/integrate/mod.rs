@@ -15,9 +15,9 @@ mod newton;
 mod registry;
 mod sweep;
 
-#[cfg(feature = "implicit")]
-pub use adaptive::TrBdf2;
 pub use adaptive::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};
+#[cfg(feature = "implicit")]
+pub use adaptive::{KenCarp4, TrBdf2};
 pub use explicit::{ForwardEuler, Rk4, SymplecticEuler, VelocityVerlet};
 #[cfg(feature = "implicit")]
 pub use implicit::{BackwardEuler, ImplicitMidpoint};

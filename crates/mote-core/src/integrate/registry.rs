@@ -1,7 +1,7 @@
 //! The one list of integrators: the names Rust, Python, the tests and the reports use.
 
 #[cfg(feature = "implicit")]
-use super::{BackwardEuler, ImplicitMidpoint, TrBdf2};
+use super::{BackwardEuler, ImplicitMidpoint, KenCarp4, TrBdf2};
 use super::{Dop853, ForwardEuler, Integrator, Rk4, SymplecticEuler, Tsit5, VelocityVerlet};
 
 /// An integrator's entry in [`INTEGRATORS`].
@@ -95,6 +95,14 @@ pub const INTEGRATORS: &[IntegratorInfo] = &[
         implicit: true,
         adaptive: true,
         make: || Box::new(TrBdf2::default()),
+    },
+    #[cfg(feature = "implicit")]
+    IntegratorInfo {
+        name: "kencarp4",
+        label: "KenCarp4",
+        implicit: true,
+        adaptive: true,
+        make: || Box::new(KenCarp4::default()),
     },
 ];
 

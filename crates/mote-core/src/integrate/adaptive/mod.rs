@@ -21,14 +21,14 @@
 //! fixed-step contact response handles it at the end of each internal step, so resting
 //! contact costs the controller nothing (its first-order error is not part of the estimate).
 
+#[cfg(feature = "implicit")]
+mod esdirk;
 mod explicit;
 mod tableau;
-#[cfg(feature = "implicit")]
-mod trbdf2;
 
-pub use explicit::{Dop853, Tsit5};
 #[cfg(feature = "implicit")]
-pub use trbdf2::TrBdf2;
+pub use esdirk::{KenCarp4, TrBdf2};
+pub use explicit::{Dop853, Tsit5};
 
 use crate::error::StepError;
 use crate::math::{Real, Vec3};
@@ -209,7 +209,11 @@ impl Controller {
     /// rejection.
     fn accepted(&mut self, err: Real, h: Real, after_rejection: bool) -> Real {
         let fac11 = err.powf(self.exponent - 0.75 * self.pi.beta);
-        let fac = fac11 / self.state.last_error.powf(self.pi.beta);
+        let fac = if self.pi.beta == 0.0 {
+            fac11
+        } else {
+            fac11 / self.state.last_error.powf(self.pi.beta)
+        };
         let ratio = (SAFETY / fac).clamp(self.pi.shrink, self.pi.grow);
         self.state.last_error = err.max(FIRST_ERROR);
         let next = h * ratio;
@@ -458,10 +462,13 @@ impl<S: Scheme> Driver<S> {
         dt: Real,
         stats: &mut StepStats,
     ) -> Result<Real, StepError> {
-        self.cur.clone_from(state);
-        self.next.clone_from(state);
         if state.stamp == 0 || state.stamp != self.stamp {
             self.scheme.forget();
+            self.cur.clone_from(state);
+            self.next.clone_from(state);
+        } else {
+            // The state this method wrote last: `cur` holds it already.
+            self.cur.set_step(state.step());
         }
         match (self.options.fixed_step, self.controller.state.next_step) {
             (true, _) => Ok(dt),
@@ -582,13 +589,18 @@ impl<S: Scheme> Driver<S> {
             self.dense_ready = true;
             let (scheme, cur) = (&self.scheme, &self.cur);
             let path = |i: usize, s: Real| scheme.at(cur, i, s).0;
-            cut = crate::contact::first_touch(pass, scene, cur, end, &self.found, &path);
-            if let Some(s) = cut {
+            let event = crate::contact::first_touch(pass, scene, cur, end, &self.found, &path);
+            if let Some((s, i, c)) = event {
                 let (xo, vo) = self.next.parts_mut();
-                for i in 0..xo.len() {
-                    (xo[i], vo[i]) = scheme.at(cur, i, s);
+                for k in 0..xo.len() {
+                    (xo[k], vo[k]) = scheme.at(cur, k, s);
                 }
-                self.next.set_time(t0 + s * end);
+                // The event's particle responds where it touches; the others, if any hit in
+                // the same step, in the contact pass below.
+                let t = t0 + s * end;
+                crate::contact::respond_at(pass, scene, (i, c), (&mut xo[i], &mut vo[i]), t, stats);
+                self.next.set_time(t);
+                cut = Some(s);
             }
         }
         let dt = self.next.time() - t0;
