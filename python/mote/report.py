@@ -297,6 +297,9 @@ def cloth_scene(k: float) -> _mote.Scene:
     return cloth(8, k)
 
 
+#: The tolerance of the adaptive methods in the stability report.
+STABILITY_RTOL, STABILITY_ATOL = 1e-3, 1e-6
+
 #: Energy growth over a run beyond which a finite run counts as unbounded (not stable).
 UNBOUNDED = 10.0
 
@@ -306,8 +309,11 @@ UNBOUNDED = 10.0
 def _run_cell(make_scene: Callable[[], _mote.Scene], integrator: str, dt: float, steps: int) -> Dict[str, Any]:
     """One cell: stable and bounded (energy ratio), diverged at step n, or Newton failure."""
     scene = make_scene()
+    # Stability is the question here, not accuracy: an adaptive method runs at a loose
+    # tolerance (and each dt is an output interval).
+    method = getattr(_mote, _CLASSES[integrator])(rtol=STABILITY_RTOL, atol=STABILITY_ATOL) if integrator in ADAPTIVE else integrator
     # An energy 1e3 times larger in one step is a blow-up, reported as a typed divergence.
-    sim = _mote.Simulation(scene, integrator, stability="ignore", energy_guard=1e3)
+    sim = _mote.Simulation(scene, method, stability="ignore", energy_guard=1e3)
     e0 = sim.energy().scale()
     started = time.perf_counter()
     cell: Dict[str, Any] = {"integrator": integrator, "dt": dt}
@@ -450,6 +456,7 @@ def _stability_markdown(result, scenes, ks, dts) -> str:
              f"kinetic + spring + |gravitational|); `grew E` finite but E grew more than {UNBOUNDED:g} times; `div n` diverged at step n "
              "(non-finite value or energy x1e3 in one step, a typed error); `N n` Newton did not converge at step n; "
              "`lim n` an adaptive method used its 100,000 internal steps in step n (an explicit one on a stiff scene). "
+             f"The adaptive methods run at rtol {STABILITY_RTOL:g}, atol {STABILITY_ATOL:g}, each dt an output interval. "
              "No cell leaves NaN in the state.", ""]
     for scene in scenes:
         lines += [f"## {scene}", "", "| integrator | k [N] | " + " | ".join(f"dt {dt:g} s" for dt in dts) + " |",

@@ -336,17 +336,38 @@ impl Scheme for Esdirk {
         self.x1.copy_from_slice(&self.xt);
         self.v1.copy_from_slice(&self.v[last]);
         next.set_time(t0 + h);
+        // The embedded estimate into the stage scratch, filtered through the last stage's
+        // Newton matrix.
+        let (ex, ev) = (&mut self.xt, &mut self.vt);
+        for i in 0..x0.len() {
+            let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
+            for j in (0..t.stages).filter(|&j| t.e[j] != 0.0) {
+                dx += self.v[j][i] * t.e[j];
+                dv += self.a[j][i] * t.e[j];
+            }
+            (ex[i], ev[i]) = (dx * h, dv * h);
+        }
+        let problem = StepProblem {
+            scene,
+            x: &self.x1,
+            v: &self.v1,
+            h: dh,
+            t: t0 + h,
+            dt: dh,
+            step,
+        };
+        let newton = self.newton.as_mut().expect("prepared");
+        newton.filter_error(&problem, ex, ev, stats)?;
         let (x1, v1) = (next.positions(), next.velocities());
         let inv = scene.inverse_masses();
         let (mut sum, mut n) = (0.0, 0usize);
         for i in (0..x0.len()).filter(|&i| inv[i] > 0.0) {
-            let (mut ex, mut ev) = (Vec3::zeros(), Vec3::zeros());
-            for j in (0..t.stages).filter(|&j| t.e[j] != 0.0) {
-                ex += self.v[j][i] * t.e[j];
-                ev += self.a[j][i] * t.e[j];
-            }
-            let (ex, ev) = (ex * h, ev * h);
-            sum += error_squares(tolerance, (&x0[i], &v0[i]), (&x1[i], &v1[i]), (&ex, &ev));
+            sum += error_squares(
+                tolerance,
+                (&x0[i], &v0[i]),
+                (&x1[i], &v1[i]),
+                (&ex[i], &ev[i]),
+            );
             n += 6;
         }
         let err = if n == 0 {

@@ -109,6 +109,75 @@ impl NewtonSolver {
         Ok(p.dt * self.correction_norm())
     }
 
+    /// The error filter of the ESDIRK methods (Hosea and Shampine 1996): an embedded
+    /// estimate `(ex, ev)` of positions and velocities replaced by `(I - h J)^-1` of it, with
+    /// `J` the Jacobian of `(x, v)' = (v, f/m)` at the last solve's solution (problem `p`):
+    /// `(M - h df/dv - h^2 df/dx) ev' = M ev + h (df/dx) ex`, `ex' = ex + h ev'`. The matrix
+    /// is the projected one at the tensions of the lengths (one assembly, factorisation and
+    /// solve, unless the solve's own last factorisation serves); `df/dx ex` takes the
+    /// springs' exact stiffness and the user forces' blocks.
+    /// Stiff components of the estimate, which the L-stable method damps and the raw
+    /// estimate magnifies by `h |lambda|`, are scaled down by it. Returns false, leaving the
+    /// estimate as it was, where the matrix is not positive definite.
+    pub(crate) fn filter_error(
+        &mut self,
+        p: &StepProblem<'_>,
+        ex: &mut [Vec3],
+        ev: &mut [Vec3],
+        stats: &mut StepStats,
+    ) -> Result<bool, StepError> {
+        if p.scene.force_count() > 0 {
+            self.user_jacobian(p)?;
+        }
+        // The solve's last factorisation, where it made one (the stopping rule's, at the
+        // solution, or the last iteration's): the filter needs no fresher matrix.
+        let reuse = self.factored && self.cholesky.is_some();
+        if !reuse {
+            for (t, link) in self.predicted.iter_mut().zip(p.scene.links()) {
+                *t = spring::tension(link, (self.y[link.a()] - self.y[link.b()]).norm());
+            }
+            let started = Instant::now();
+            let (y, exact, jacobian) = (&self.y, &self.predicted, &self.jacobian);
+            assemble(&mut self.blocks, p.scene, y, exact, jacobian, p.h, true);
+            stats.jacobian_assemblies += 1;
+            stats.assembly_time += started.elapsed();
+        }
+        // `-df/dx ex` into the scratch `w_trial`.
+        let stiff = &mut self.w_trial;
+        stiff.fill(Vec3::zeros());
+        for link in p.scene.links() {
+            let (a, b) = (link.a(), link.b());
+            if let Some(e) = spring::eval(link, &self.y[a], &self.y[b]) {
+                let d = spring::stiffness(link, &e.u, e.len, false) * (ex[a] - ex[b]);
+                stiff[a] += d;
+                stiff[b] -= d;
+            }
+        }
+        for jb in &self.jacobian {
+            stiff[jb.i] -= jb.dfdx * ex[jb.j];
+        }
+        let masses = p.scene.masses();
+        for (k, &i) in self.blocks.free_particles.iter().enumerate() {
+            let r = ev[i] * masses[i] - stiff[i] * p.h;
+            self.rhs[3 * k..3 * k + 3].copy_from_slice(&[r.x, r.y, r.z]);
+        }
+        if reuse {
+            let started = Instant::now();
+            if let Some(cholesky) = &mut self.cholesky {
+                cholesky.solve_in_place(&mut self.rhs);
+            }
+            stats.solve_time += started.elapsed();
+        } else if !self.solve_linear(true, stats) {
+            return Ok(false);
+        }
+        for (k, &i) in self.blocks.free_particles.iter().enumerate() {
+            let e = Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]);
+            ev[i] = e;
+            ex[i] += e * p.h;
+        }
+        Ok(true)
+    }
+
     /// `gradient = -r` at the current iterate.
     fn set_gradient(&mut self, p: &StepProblem<'_>) {
         for (k, &i) in self.blocks.free_particles.iter().enumerate() {
@@ -174,6 +243,7 @@ impl NewtonSolver {
             let started = Instant::now();
             let factored = cholesky.factorize(matrix).is_ok();
             stats.factorization_time += started.elapsed();
+            self.factored = factored;
             if !factored {
                 return false;
             }

@@ -93,6 +93,8 @@ pub(crate) struct NewtonSolver {
     has_dampers: bool,
     /// Whether the last correction came from the projected matrix.
     projected: bool,
+    /// Whether the numeric factor holds a matrix factorised in the current solve.
+    factored: bool,
     /// The full matrix `H` at the current iterate (`blocks` holds the projected one).
     full: BlockMatrix,
     // Per free unknown: `-r`, the factorised solution for it, and Newton–CG's r, z, p, q (its
@@ -177,6 +179,7 @@ impl NewtonSolver {
             cg,
             has_dampers,
             projected: false,
+            factored: false,
             full,
             gradient: vec![0.0; unknowns],
             newton_step: vec![0.0; unknowns],
@@ -227,6 +230,7 @@ impl NewtonSolver {
             ..Default::default()
         };
         let opts = self.options;
+        self.factored = false;
         self.w.copy_from_slice(p.v);
         let mut merit = self.evaluate(p, false)?;
         stats.force_evaluations += 1;
