@@ -21,11 +21,11 @@ use crate::scene::Scene;
 use crate::state::State;
 use crate::stats::StepStats;
 
-use super::super::explicit::accel;
-use super::super::forces::{self, force_failure};
 use super::super::newton::{NewtonOptions, NewtonSolver, StepProblem};
 use super::explicit::adaptive_integrator;
-use super::{AdaptiveOptions, ControllerState, Driver, Pi, Scheme, Tolerance, error_squares};
+use super::{
+    AdaptiveOptions, ControllerState, Driver, Pi, Scheme, Tolerance, accelerations, error_squares,
+};
 use crate::integrate::Integrator;
 
 /// The most stages of an ESDIRK here.
@@ -277,14 +277,9 @@ impl Scheme for Esdirk {
         stats: &mut StepStats,
     ) -> Result<(), StepError> {
         if !self.start {
-            let (x, v) = (cur.positions(), cur.velocities());
-            forces::total(scene, cur.time(), x, v, &mut self.f)
-                .map_err(|e| force_failure(cur.step() + 1, e))?;
-            stats.force_evaluations += 1;
-            let inv = scene.inverse_masses();
-            for (a, (f, &w)) in self.a[0].iter_mut().zip(self.f.iter().zip(inv)) {
-                *a = accel(f, w);
-            }
+            let (x, v, t) = (cur.positions(), cur.velocities(), cur.time());
+            let a = &mut self.a[0];
+            accelerations(scene, (t, x, v), &mut self.f, a, cur.step() + 1, stats)?;
             self.v[0].copy_from_slice(v);
             self.start = true;
         }
@@ -424,6 +419,53 @@ impl Scheme for Esdirk {
     }
 }
 
+/// An ESDIRK method's public type: its options, Newton options and driver.
+macro_rules! esdirk_method {
+    ($(#[$doc:meta])* $ty:ident, $tableau:expr, $label:literal) => {
+        $(#[$doc])*
+        #[derive(Debug)]
+        pub struct $ty {
+            /// Tolerance and step limits.
+            pub options: AdaptiveOptions,
+            driver: Driver<Esdirk>,
+        }
+
+        impl $ty {
+            #[doc = concat!($label, " with the given options and the default Newton options.")]
+            pub fn new(options: AdaptiveOptions) -> Self {
+                Self::with_newton(options, NewtonOptions::default())
+            }
+
+            #[doc = concat!($label, " with the given options and Newton options (their")]
+            /// `position_tolerance` is an upper bound; each solve is kept below the step's own).
+            pub fn with_newton(options: AdaptiveOptions, newton: NewtonOptions) -> Self {
+                let newton = NewtonOptions {
+                    accept_unconverged: false,
+                    ..newton
+                };
+                $ty {
+                    options,
+                    driver: Driver::new(options, Esdirk::new(&$tableau, newton)),
+                }
+            }
+
+            /// The Newton options.
+            pub fn newton_options(&self) -> NewtonOptions {
+                self.driver.scheme().newton_options
+            }
+        }
+
+        impl Default for $ty {
+            fn default() -> Self {
+                $ty::new(AdaptiveOptions::default())
+            }
+        }
+
+        adaptive_integrator!($ty, true);
+    };
+}
+
+esdirk_method!(
 /// TR-BDF2: an adaptive, L-stable, second-order implicit method for stiff scenes, its error
 /// estimated by an embedded third-order solution (Hosea and Shampine 1996) and its dense
 /// output a cubic Hermite interpolant. Each step solves two backward-Euler-like velocity
@@ -447,46 +489,12 @@ impl Scheme for Esdirk {
 /// assert!((sim.state().positions()[1].y + 1.0 + sag).abs() < 1e-8);
 /// # Ok(()) }
 /// ```
-#[derive(Debug)]
-pub struct TrBdf2 {
-    /// Tolerance and step limits.
-    pub options: AdaptiveOptions,
-    driver: Driver<Esdirk>,
-}
+    TrBdf2,
+    TR_BDF2,
+    "TR-BDF2"
+);
 
-impl TrBdf2 {
-    /// TR-BDF2 with the given options and the default Newton options.
-    pub fn new(options: AdaptiveOptions) -> Self {
-        Self::with_newton(options, NewtonOptions::default())
-    }
-
-    /// TR-BDF2 with the given options and Newton options (their `position_tolerance` is an
-    /// upper bound; each solve is kept below the step's own).
-    pub fn with_newton(options: AdaptiveOptions, newton: NewtonOptions) -> Self {
-        let newton = NewtonOptions {
-            accept_unconverged: false,
-            ..newton
-        };
-        TrBdf2 {
-            options,
-            driver: Driver::new(options, Esdirk::new(&TR_BDF2, newton)),
-        }
-    }
-
-    /// The Newton options.
-    pub fn newton_options(&self) -> NewtonOptions {
-        self.driver.scheme().newton_options
-    }
-}
-
-impl Default for TrBdf2 {
-    fn default() -> Self {
-        TrBdf2::new(AdaptiveOptions::default())
-    }
-}
-
-adaptive_integrator!(TrBdf2, true);
-
+esdirk_method!(
 /// KenCarp4, ESDIRK4(3)6L\[2\]SA (Kennedy and Carpenter 2003; OrdinaryDiffEq's `KenCarp4`):
 /// an adaptive, L-stable, fourth-order implicit method with a third-order embedded
 /// estimate, five Newton solves of step `h/4` per step (sharing backward Euler's sparse
@@ -505,45 +513,10 @@ adaptive_integrator!(TrBdf2, true);
 /// assert!((sim.state().positions()[1].x - exact).abs() < 1e-7);
 /// # Ok(()) }
 /// ```
-#[derive(Debug)]
-pub struct KenCarp4 {
-    /// Tolerance and step limits.
-    pub options: AdaptiveOptions,
-    driver: Driver<Esdirk>,
-}
-
-impl KenCarp4 {
-    /// KenCarp4 with the given options and the default Newton options.
-    pub fn new(options: AdaptiveOptions) -> Self {
-        Self::with_newton(options, NewtonOptions::default())
-    }
-
-    /// KenCarp4 with the given options and Newton options (their `position_tolerance` is an
-    /// upper bound; each solve is kept below the step's own).
-    pub fn with_newton(options: AdaptiveOptions, newton: NewtonOptions) -> Self {
-        let newton = NewtonOptions {
-            accept_unconverged: false,
-            ..newton
-        };
-        KenCarp4 {
-            options,
-            driver: Driver::new(options, Esdirk::new(&KEN_CARP4, newton)),
-        }
-    }
-
-    /// The Newton options.
-    pub fn newton_options(&self) -> NewtonOptions {
-        self.driver.scheme().newton_options
-    }
-}
-
-impl Default for KenCarp4 {
-    fn default() -> Self {
-        KenCarp4::new(AdaptiveOptions::default())
-    }
-}
-
-adaptive_integrator!(KenCarp4, true);
+    KenCarp4,
+    KEN_CARP4,
+    "KenCarp4"
+);
 
 #[cfg(test)]
 mod tests {

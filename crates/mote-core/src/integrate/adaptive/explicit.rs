@@ -6,10 +6,10 @@ use crate::scene::Scene;
 use crate::state::State;
 use crate::stats::StepStats;
 
-use super::super::explicit::accel;
-use super::super::forces::{self, force_failure};
 use super::tableau::{DOP853, MAX_STAGES, TSIT5, Tableau};
-use super::{AdaptiveOptions, ControllerState, Driver, Pi, Scheme, Tolerance, error_squares};
+use super::{
+    AdaptiveOptions, ControllerState, Driver, Pi, Scheme, Tolerance, accelerations, error_squares,
+};
 use crate::integrate::Integrator;
 
 /// An explicit Runge–Kutta pair on `y = (x, v)`, `y' = (v, f(x, v)/m)`: stage `k` holds
@@ -88,14 +88,16 @@ impl Erk {
         s: usize,
         stats: &mut StepStats,
     ) -> Result<(), StepError> {
-        forces::total(scene, t, &self.xs, &self.vs, &mut self.f)
-            .map_err(|e| force_failure(step, e))?;
-        stats.force_evaluations += 1;
-        let w = scene.inverse_masses();
-        self.kx[s].copy_from_slice(&self.vs);
-        for ((k, f), &wi) in self.kv[s].iter_mut().zip(&self.f).zip(w) {
-            *k = accel(f, wi);
-        }
+        let (xs, vs) = (&self.xs, &self.vs);
+        accelerations(
+            scene,
+            (t, xs, vs),
+            &mut self.f,
+            &mut self.kv[s],
+            step,
+            stats,
+        )?;
+        self.kx[s].copy_from_slice(vs);
         Ok(())
     }
 
@@ -342,6 +344,38 @@ macro_rules! adaptive_integrator {
 #[cfg(feature = "implicit")]
 pub(crate) use adaptive_integrator;
 
+/// An explicit pair's public type: its options and driver.
+macro_rules! erk_method {
+    ($(#[$doc:meta])* $ty:ident, $tableau:expr, $pi:expr, $label:literal) => {
+        $(#[$doc])*
+        #[derive(Debug)]
+        pub struct $ty {
+            /// Tolerance and step limits.
+            pub options: AdaptiveOptions,
+            driver: Driver<Erk>,
+        }
+
+        impl $ty {
+            #[doc = concat!($label, " with the given options.")]
+            pub fn new(options: AdaptiveOptions) -> Self {
+                $ty {
+                    options,
+                    driver: Driver::new(options, Erk::new(&$tableau, $pi)),
+                }
+            }
+        }
+
+        impl Default for $ty {
+            fn default() -> Self {
+                $ty::new(AdaptiveOptions::default())
+            }
+        }
+
+        adaptive_integrator!($ty, false);
+    };
+}
+
+erk_method!(
 /// Tsitouras 5(4) (`Tsit5`): an explicit fifth-order pair with a fourth-order error
 /// estimate, seven stages of which the last is the first of the next step (six force
 /// evaluations per accepted step), and a free fourth-order dense output. The usual first
@@ -359,28 +393,11 @@ pub(crate) use adaptive_integrator;
 /// assert!((sim.state().positions()[0].y + 4.9).abs() < 1e-9);
 /// # Ok(()) }
 /// ```
-#[derive(Debug)]
-pub struct Tsit5 {
-    /// Tolerance and step limits.
-    pub options: AdaptiveOptions,
-    driver: Driver<Erk>,
-}
-
-impl Tsit5 {
-    /// Tsitouras 5(4) with the given options.
-    pub fn new(options: AdaptiveOptions) -> Self {
-        Tsit5 {
-            options,
-            driver: Driver::new(options, Erk::new(&TSIT5, TSIT5_PI)),
-        }
-    }
-}
-
-impl Default for Tsit5 {
-    fn default() -> Self {
-        Tsit5::new(AdaptiveOptions::default())
-    }
-}
+    Tsit5,
+    TSIT5,
+    TSIT5_PI,
+    "Tsitouras 5(4)"
+);
 
 /// Hairer's DOPRI5 constants: Lund stabilisation 0.04, ratios 0.2 to 10.
 const TSIT5_PI: Pi = Pi {
@@ -389,12 +406,11 @@ const TSIT5_PI: Pi = Pi {
     grow: 10.0,
 };
 
-adaptive_integrator!(Tsit5, false);
-
+erk_method!(
 /// Dormand–Prince 8(5,3) (`Dop853`): an explicit eighth-order pair, twelve stages (and the
 /// derivative at the solution), an error estimate combining fifth- and third-order ones,
-/// and a seventh-order dense output from three more stages (computed only when it is
-/// used: collisions). For tight tolerances (1e-7 and below).
+/// and a seventh-order dense output from three more stages (computed only where it is
+/// used: collisions and sampled runs). For tight tolerances (1e-7 and below).
 ///
 /// ```
 /// use mote_core::{AdaptiveOptions, Dop853, Particle, Scene, Simulation, Spring, Vec3};
@@ -408,28 +424,11 @@ adaptive_integrator!(Tsit5, false);
 /// assert!((sim.state().positions()[1].x - exact).abs() < 1e-9);
 /// # Ok(()) }
 /// ```
-#[derive(Debug)]
-pub struct Dop853 {
-    /// Tolerance and step limits.
-    pub options: AdaptiveOptions,
-    driver: Driver<Erk>,
-}
-
-impl Dop853 {
-    /// Dormand–Prince 8(5,3) with the given options.
-    pub fn new(options: AdaptiveOptions) -> Self {
-        Dop853 {
-            options,
-            driver: Driver::new(options, Erk::new(&DOP853, DOP853_PI)),
-        }
-    }
-}
-
-impl Default for Dop853 {
-    fn default() -> Self {
-        Dop853::new(AdaptiveOptions::default())
-    }
-}
+    Dop853,
+    DOP853,
+    DOP853_PI,
+    "Dormand-Prince 8(5,3)"
+);
 
 /// Hairer's DOP853 constants: no Lund stabilisation, ratios 1/3 to 6.
 const DOP853_PI: Pi = Pi {
@@ -437,5 +436,3 @@ const DOP853_PI: Pi = Pi {
     shrink: 1.0 / 3.0,
     grow: 6.0,
 };
-
-adaptive_integrator!(Dop853, false);

@@ -36,6 +36,7 @@ use crate::scene::Scene;
 use crate::state::State;
 use crate::stats::StepStats;
 
+use super::explicit::accel;
 use super::forces::{self, force_failure};
 use super::{Prepared, check_finite, check_step, next_stamp};
 
@@ -298,6 +299,8 @@ pub(crate) struct Driver<S> {
     /// Scratch for the starting step.
     x1: Vec<Vec3>,
     v1: Vec<Vec3>,
+    a0: Vec<Vec3>,
+    a1: Vec<Vec3>,
     f: Vec<Vec3>,
 }
 
@@ -316,6 +319,8 @@ impl<S: Scheme> Driver<S> {
             found: Vec::new(),
             x1: Vec::new(),
             v1: Vec::new(),
+            a0: Vec::new(),
+            a1: Vec::new(),
             f: Vec::new(),
         }
     }
@@ -334,9 +339,15 @@ impl<S: Scheme> Driver<S> {
             self.scheme.prepare(scene);
             self.scheme.forget();
             let n = scene.particle_count();
-            self.x1 = vec![Vec3::zeros(); n];
-            self.v1 = vec![Vec3::zeros(); n];
-            self.f = vec![Vec3::zeros(); n];
+            for buffer in [
+                &mut self.x1,
+                &mut self.v1,
+                &mut self.a0,
+                &mut self.a1,
+                &mut self.f,
+            ] {
+                *buffer = vec![Vec3::zeros(); n];
+            }
             self.stamp = 0;
         }
     }
@@ -630,9 +641,8 @@ impl<S: Scheme> Driver<S> {
         let tol = self.options.tolerance;
         let w = scene.inverse_masses();
         let (x0, v0, t0) = (self.cur.positions(), self.cur.velocities(), self.cur.time());
-        forces::total(scene, t0, x0, v0, &mut self.f).map_err(|e| force_failure(step, e))?;
-        stats.force_evaluations += 1;
-        let a0: Vec<Vec3> = self.f.iter().zip(w).map(|(f, &wi)| f * wi).collect();
+        let a0 = &mut self.a0;
+        accelerations(scene, (t0, x0, v0), &mut self.f, a0, step, stats)?;
         let mut norms = Rms::default();
         for i in (0..x0.len()).filter(|&i| w[i] > 0.0) {
             for c in 0..3 {
@@ -657,12 +667,18 @@ impl<S: Scheme> Driver<S> {
             self.x1[i] = x0[i] + v0[i] * h0;
             self.v1[i] = v0[i] + a0[i] * h0;
         }
-        forces::total(scene, t0 + h0, &self.x1, &self.v1, &mut self.f)
-            .map_err(|e| force_failure(step, e))?;
-        stats.force_evaluations += 1;
+        let (x1, v1) = (&self.x1, &self.v1);
+        accelerations(
+            scene,
+            (t0 + h0, x1, v1),
+            &mut self.f,
+            &mut self.a1,
+            step,
+            stats,
+        )?;
         let mut change = Rms::default();
         for i in (0..x0.len()).filter(|&i| w[i] > 0.0) {
-            let a1 = self.f[i] * w[i];
+            let a1 = self.a1[i];
             for c in 0..3 {
                 let (sx, sv) = (
                     tol.scale(x0[i][c], 0.0, false),
@@ -690,6 +706,24 @@ impl<S: Scheme> Driver<S> {
             })
         }
     }
+}
+
+/// `f/m` at `(t, x, v)` into `a` (zero for pinned particles), `f` the force scratch: one
+/// force evaluation, counted in `stats`; a failing user force names step `step`.
+pub(crate) fn accelerations(
+    scene: &Scene,
+    (t, x, v): (Real, &[Vec3], &[Vec3]),
+    f: &mut [Vec3],
+    a: &mut [Vec3],
+    step: u64,
+    stats: &mut StepStats,
+) -> Result<(), StepError> {
+    forces::total(scene, t, x, v, f).map_err(|e| force_failure(step, e))?;
+    stats.force_evaluations += 1;
+    for ((ai, fi), &wi) in a.iter_mut().zip(f.iter()).zip(scene.inverse_masses()) {
+        *ai = accel(fi, wi);
+    }
+    Ok(())
 }
 
 /// Two RMS norms accumulated together.
