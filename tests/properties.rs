@@ -9,7 +9,8 @@
 use mote::collision::SKIN;
 use mote::integrate::INTEGRATORS;
 use mote::{
-    Collider, Particle, Real, Scene, Shape, Simulation, Spring, StabilityCheck, State, Vec3,
+    AdaptiveOptions, Collider, Dop853, Integrator, KenCarp4, Particle, Real, Scene, Shape,
+    Simulation, Spring, StabilityCheck, State, TrBdf2, Tsit5, Vec3,
 };
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
@@ -27,6 +28,27 @@ fn config() -> ProptestConfig {
             "proptest-regressions",
         ))),
         ..ProptestConfig::default()
+    }
+}
+
+/// The internal steps an adaptive method may take per step here: a random stiff scene at a
+/// 10 s step would otherwise take up to 100,000 (Newton solves, for the implicit ones) before
+/// its typed refusal, and the properties are the same at any limit.
+const ADAPTIVE_MAX_STEPS: u64 = 2000;
+
+/// Integrator `index` of the registry, the adaptive ones limited to
+/// [`ADAPTIVE_MAX_STEPS`].
+fn integrator(index: usize) -> Box<dyn Integrator> {
+    let options = AdaptiveOptions {
+        max_steps: ADAPTIVE_MAX_STEPS,
+        ..AdaptiveOptions::default()
+    };
+    match INTEGRATORS[index].name {
+        "tsit5" => Box::new(Tsit5::new(options)),
+        "dop853" => Box::new(Dop853::new(options)),
+        "trbdf2" => Box::new(TrBdf2::new(options)),
+        "kencarp4" => Box::new(KenCarp4::new(options)),
+        _ => (INTEGRATORS[index].make)(),
     }
 }
 
@@ -148,7 +170,7 @@ proptest! {
     #[test]
     fn a_step_is_finite_or_refused(case in case()) {
         let Some(scene) = scene(&case) else { return Ok(()) };
-        let mut sim = Simulation::with_boxed(scene, (INTEGRATORS[case.integrator].make)());
+        let mut sim = Simulation::with_boxed(scene, integrator(case.integrator));
         sim.set_stability_check(StabilityCheck::Ignore);
         for _ in 0..case.steps {
             let before = sim.state().clone();
@@ -202,7 +224,7 @@ proptest! {
                 })
                 .sum()
         };
-        let mut sim = Simulation::with_boxed(scene, (INTEGRATORS[case.integrator].make)());
+        let mut sim = Simulation::with_boxed(scene, integrator(case.integrator));
         sim.set_stability_check(StabilityCheck::Ignore);
         for _ in 0..case.steps {
             let (p0, v0) = (sim.momentum(), sim.state().velocities().to_vec());
@@ -246,9 +268,8 @@ proptest! {
     #[test]
     fn a_refused_step_leaves_no_trace(case in case()) {
         let (Some(tried), Some(good)) = (scene(&case), scene(&case)) else { return Ok(()) };
-        let integrator = INTEGRATORS[case.integrator].make;
-        let mut tried = Simulation::with_boxed(tried, integrator());
-        let mut good = Simulation::with_boxed(good, integrator());
+        let mut tried = Simulation::with_boxed(tried, integrator(case.integrator));
+        let mut good = Simulation::with_boxed(good, integrator(case.integrator));
         tried.set_stability_check(StabilityCheck::Ignore);
         good.set_stability_check(StabilityCheck::Ignore);
         let small = 1e-4;
@@ -354,7 +375,7 @@ proptest! {
         let case = Case { collider: Some(collider), ..case };
         let Some(scene) = scene(&case) else { return Ok(()) };
         let collider = scene.colliders()[0].clone();
-        let mut sim = Simulation::with_boxed(scene, (INTEGRATORS[case.integrator].make)());
+        let mut sim = Simulation::with_boxed(scene, integrator(case.integrator));
         sim.set_stability_check(StabilityCheck::Ignore);
         let depth = |sim: &Simulation, i: usize| {
             let (x, t) = (sim.state().positions()[i], sim.state().time());

@@ -16,6 +16,13 @@ import mote.problems as problems
 
 INTEGRATORS = [name for name, _, _, _ in mote.integrators()]
 CASES = int(os.environ.get("MOTE_FUZZ_CASES", "30"))
+#: The adaptive methods limited to 2000 internal steps per step: a stiff cloth at a long step
+#: would take up to 100,000 before its typed refusal, and the properties hold at any limit.
+ADAPTIVE = {"tsit5": mote.Tsit5, "dop853": mote.Dop853, "trbdf2": mote.TrBdf2, "kencarp4": mote.KenCarp4}
+
+
+def make_integrator(name: str):
+    return ADAPTIVE[name](max_steps=2000) if name in ADAPTIVE else name
 
 
 class Boom(Exception):
@@ -52,7 +59,7 @@ class SimulationMachine(RuleBasedStateMachine):
         if force is not None:
             scene.add_force(callback(force))
         self.picklable = force is None  # a closure does not pickle
-        self.sim = mote.Simulation(scene, integrator, stability="ignore")
+        self.sim = mote.Simulation(scene, make_integrator(integrator), stability="ignore")
 
     def snapshot(self):
         return self.sim.step_count, self.sim.positions, self.sim.velocities
