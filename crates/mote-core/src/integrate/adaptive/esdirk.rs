@@ -150,10 +150,9 @@ pub(crate) struct Esdirk {
     /// Stage velocities and accelerations (stage 0: the start's).
     v: Vec<Vec<Vec3>>,
     a: Vec<Vec<Vec3>>,
-    /// The base `(X~, V~)` of a stage, and force scratch.
+    /// The base `(X~, V~)` of a stage.
     xt: Vec<Vec3>,
     vt: Vec<Vec3>,
-    f: Vec<Vec3>,
     start: bool,
     h: Real,
     /// The last attempt's end, for the dense output: positions, velocities.
@@ -172,7 +171,6 @@ impl Esdirk {
             a: Vec::new(),
             xt: Vec::new(),
             vt: Vec::new(),
-            f: Vec::new(),
             start: false,
             h: 0.0,
             x1: Vec::new(),
@@ -248,13 +246,7 @@ impl Scheme for Esdirk {
         let stages = self.tableau.stages;
         self.v = vec![vec![Vec3::zeros(); n]; stages];
         self.a = vec![vec![Vec3::zeros(); n]; stages];
-        for buffer in [
-            &mut self.xt,
-            &mut self.vt,
-            &mut self.f,
-            &mut self.x1,
-            &mut self.v1,
-        ] {
+        for buffer in [&mut self.xt, &mut self.vt, &mut self.x1, &mut self.v1] {
             *buffer = vec![Vec3::zeros(); n];
         }
         self.newton = Some(NewtonSolver::new(scene, self.newton_options));
@@ -279,7 +271,7 @@ impl Scheme for Esdirk {
         if !self.start {
             let (x, v, t) = (cur.positions(), cur.velocities(), cur.time());
             let a = &mut self.a[0];
-            accelerations(scene, (t, x, v), &mut self.f, a, cur.step() + 1, stats)?;
+            accelerations(scene, (t, x, v), a, cur.step() + 1, stats)?;
             self.v[0].copy_from_slice(v);
             self.start = true;
         }

@@ -20,9 +20,8 @@ pub(crate) struct Erk {
     pi: Pi,
     kx: Vec<Vec<Vec3>>,
     kv: Vec<Vec<Vec3>>,
+    /// A stage's positions (its velocities go straight into `kx`).
     xs: Vec<Vec3>,
-    vs: Vec<Vec3>,
-    f: Vec<Vec3>,
     /// The derivative at the current state is in stage 0.
     start: bool,
     /// The derivative at the last attempt's solution is in stage `stages`.
@@ -44,8 +43,6 @@ impl Erk {
             kx: Vec::new(),
             kv: Vec::new(),
             xs: Vec::new(),
-            vs: Vec::new(),
-            f: Vec::new(),
             start: false,
             end: false,
             dense: false,
@@ -67,38 +64,27 @@ impl Erk {
         let h = self.h;
         let (x, v) = (cur.positions(), cur.velocities());
         let a = &t.a[s];
+        // The stage velocity goes straight into its slot (it is the stage's `k_x`).
+        let (kx, kx_stage) = self.kx.split_at_mut(s);
+        let (kv, kv_stage) = self.kv.split_at_mut(s);
+        let vs = &mut kx_stage[0];
         for i in 0..x.len() {
             let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
             for j in (0..s).filter(|&j| a[j] != 0.0) {
-                dx += self.kx[j][i] * a[j];
-                dv += self.kv[j][i] * a[j];
+                dx += kx[j][i] * a[j];
+                dv += kv[j][i] * a[j];
             }
             self.xs[i] = x[i] + dx * h;
-            self.vs[i] = v[i] + dv * h;
+            vs[i] = v[i] + dv * h;
         }
-        self.derivative(scene, cur.time() + t.c[s] * h, cur.step() + 1, s, stats)
-    }
-
-    /// Stage `s`'s derivative at `(xs, vs)` at time `t`.
-    fn derivative(
-        &mut self,
-        scene: &Scene,
-        t: Real,
-        step: u64,
-        s: usize,
-        stats: &mut StepStats,
-    ) -> Result<(), StepError> {
-        let (xs, vs) = (&self.xs, &self.vs);
+        let time = cur.time() + t.c[s] * h;
         accelerations(
             scene,
-            (t, xs, vs),
-            &mut self.f,
-            &mut self.kv[s],
-            step,
+            (time, &self.xs, vs),
+            &mut kv_stage[0],
+            cur.step() + 1,
             stats,
-        )?;
-        self.kx[s].copy_from_slice(vs);
-        Ok(())
+        )
     }
 
     /// The derivative at the last attempt's solution `next`, into stage `stages`.
@@ -109,10 +95,16 @@ impl Erk {
         stats: &mut StepStats,
     ) -> Result<(), StepError> {
         if !self.end {
-            self.xs.copy_from_slice(next.positions());
-            self.vs.copy_from_slice(next.velocities());
             let stages = self.tableau.stages;
-            self.derivative(scene, next.time(), next.step() + 1, stages, stats)?;
+            let (x, v) = (next.positions(), next.velocities());
+            self.kx[stages].copy_from_slice(v);
+            accelerations(
+                scene,
+                (next.time(), x, v),
+                &mut self.kv[stages],
+                next.step() + 1,
+                stats,
+            )?;
             self.end = true;
         }
         Ok(())
@@ -139,8 +131,6 @@ impl Scheme for Erk {
         self.kx = vec![vec![Vec3::zeros(); n]; stages];
         self.kv = vec![vec![Vec3::zeros(); n]; stages];
         self.xs = vec![Vec3::zeros(); n];
-        self.vs = vec![Vec3::zeros(); n];
-        self.f = vec![Vec3::zeros(); n];
     }
 
     fn forget(&mut self) {
@@ -160,9 +150,15 @@ impl Scheme for Erk {
             (self.end, self.dense) = (false, false);
         }
         if !self.start {
-            self.xs.copy_from_slice(cur.positions());
-            self.vs.copy_from_slice(cur.velocities());
-            self.derivative(scene, cur.time(), cur.step() + 1, 0, stats)?;
+            let (x, v) = (cur.positions(), cur.velocities());
+            self.kx[0].copy_from_slice(v);
+            accelerations(
+                scene,
+                (cur.time(), x, v),
+                &mut self.kv[0],
+                cur.step() + 1,
+                stats,
+            )?;
             self.start = true;
         }
         Ok(())

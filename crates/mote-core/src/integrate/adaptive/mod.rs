@@ -301,7 +301,6 @@ pub(crate) struct Driver<S> {
     v1: Vec<Vec3>,
     a0: Vec<Vec3>,
     a1: Vec<Vec3>,
-    f: Vec<Vec3>,
 }
 
 impl<S: Scheme> Driver<S> {
@@ -321,7 +320,6 @@ impl<S: Scheme> Driver<S> {
             v1: Vec::new(),
             a0: Vec::new(),
             a1: Vec::new(),
-            f: Vec::new(),
         }
     }
 
@@ -339,13 +337,7 @@ impl<S: Scheme> Driver<S> {
             self.scheme.prepare(scene);
             self.scheme.forget();
             let n = scene.particle_count();
-            for buffer in [
-                &mut self.x1,
-                &mut self.v1,
-                &mut self.a0,
-                &mut self.a1,
-                &mut self.f,
-            ] {
+            for buffer in [&mut self.x1, &mut self.v1, &mut self.a0, &mut self.a1] {
                 *buffer = vec![Vec3::zeros(); n];
             }
             self.stamp = 0;
@@ -641,8 +633,8 @@ impl<S: Scheme> Driver<S> {
         let tol = self.options.tolerance;
         let w = scene.inverse_masses();
         let (x0, v0, t0) = (self.cur.positions(), self.cur.velocities(), self.cur.time());
-        let a0 = &mut self.a0;
-        accelerations(scene, (t0, x0, v0), &mut self.f, a0, step, stats)?;
+        accelerations(scene, (t0, x0, v0), &mut self.a0, step, stats)?;
+        let a0 = &self.a0;
         let mut norms = Rms::default();
         for i in (0..x0.len()).filter(|&i| w[i] > 0.0) {
             for c in 0..3 {
@@ -668,14 +660,7 @@ impl<S: Scheme> Driver<S> {
             self.v1[i] = v0[i] + a0[i] * h0;
         }
         let (x1, v1) = (&self.x1, &self.v1);
-        accelerations(
-            scene,
-            (t0 + h0, x1, v1),
-            &mut self.f,
-            &mut self.a1,
-            step,
-            stats,
-        )?;
+        accelerations(scene, (t0 + h0, x1, v1), &mut self.a1, step, stats)?;
         let mut change = Rms::default();
         for i in (0..x0.len()).filter(|&i| w[i] > 0.0) {
             let a1 = self.a1[i];
@@ -708,20 +693,20 @@ impl<S: Scheme> Driver<S> {
     }
 }
 
-/// `f/m` at `(t, x, v)` into `a` (zero for pinned particles), `f` the force scratch: one
-/// force evaluation, counted in `stats`; a failing user force names step `step`.
+/// `f/m` at `(t, x, v)` into `a` (zero for pinned particles; the forces are evaluated into
+/// it and scaled in place): one force evaluation, counted in `stats`; a failing user force
+/// names step `step`.
 pub(crate) fn accelerations(
     scene: &Scene,
     (t, x, v): (Real, &[Vec3], &[Vec3]),
-    f: &mut [Vec3],
     a: &mut [Vec3],
     step: u64,
     stats: &mut StepStats,
 ) -> Result<(), StepError> {
-    forces::total(scene, t, x, v, f).map_err(|e| force_failure(step, e))?;
+    forces::total(scene, t, x, v, a).map_err(|e| force_failure(step, e))?;
     stats.force_evaluations += 1;
-    for ((ai, fi), &wi) in a.iter_mut().zip(f.iter()).zip(scene.inverse_masses()) {
-        *ai = accel(fi, wi);
+    for (ai, &wi) in a.iter_mut().zip(scene.inverse_masses()) {
+        *ai = accel(ai, wi);
     }
     Ok(())
 }
