@@ -249,6 +249,41 @@ fn a_resumed_run_continues_bit_for_bit() {
     }
 }
 
+/// A step the energy guard refuses leaves no trace in the controller either: a run that
+/// meets one (a 10 s step in which a free particle falls far) ends, bit for bit, where a run
+/// without it ends.
+#[test]
+fn an_energy_guard_refusal_leaves_the_controller_as_it_was() {
+    let scene = || {
+        let mut scene = Oscillator::UNIT.scene();
+        scene.set_gravity(Vec3::new(0.0, -9.8, 0.0)).unwrap();
+        scene
+            .add_particle(mote::Particle::new(Vec3::new(0.0, 1.0, 0.0)))
+            .unwrap();
+        scene
+    };
+    for &name in ADAPTIVE {
+        let run = |refuse: bool| {
+            let options = AdaptiveOptions::new(1e-8, 1e-11);
+            let mut sim = Simulation::with_boxed(scene(), make(name, options));
+            sim.set_energy_guard(Some(1e3));
+            sim.advance(0.1, 2).unwrap();
+            if refuse {
+                let before = sim.controller();
+                let err = sim.step(10.0).unwrap_err();
+                assert!(
+                    matches!(err, StepError::EnergyGrowth { .. }),
+                    "{name}: {err}"
+                );
+                assert_eq!(sim.controller(), before, "{name}");
+            }
+            sim.advance(0.1, 2).unwrap();
+            sim.state().positions().to_vec()
+        };
+        assert_eq!(run(true), run(false), "{name}");
+    }
+}
+
 /// An explicit adaptive method on a scene too stiff for it stops at `max_steps` with a typed
 /// error and the state unchanged, instead of crawling on.
 #[test]

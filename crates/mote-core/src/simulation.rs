@@ -179,32 +179,46 @@ impl Simulation {
                 _ => {}
             }
         }
+        let controller = self.integrator.controller();
         let (scene, state, next) = (&self.scene, &self.state, &mut self.next);
         let integrator = &mut self.integrator;
         let stats = match &self.pool {
             Some(pool) => pool.install(|| integrator.step(scene, state, next, dt)),
             None => integrator.step(scene, state, next, dt),
         }?;
-        self.commit()?;
+        self.commit(controller)?;
         Ok(stats)
     }
 
     /// Makes the step just written into `next` the current state, unless the energy guard
-    /// refuses it.
-    fn commit(&mut self) -> Result<(), StepError> {
+    /// refuses it; then an adaptive integrator's controller goes back to `controller`, its
+    /// memory before the step, so that the refused step leaves no trace.
+    fn commit(&mut self, controller: Option<ControllerState>) -> Result<(), StepError> {
+        let refused = self.refusal();
+        if let Some(error) = refused {
+            if let Some(c) = controller {
+                self.integrator.set_controller(c);
+            }
+            return Err(error);
+        }
+        std::mem::swap(&mut self.state, &mut self.next);
+        Ok(())
+    }
+
+    /// The energy guard's refusal of the step written into `next`, if it refuses it.
+    fn refusal(&self) -> Option<StepError> {
         if let Some(factor) = self.energy_guard {
             let before = diagnostics::energy(&self.scene, &self.state).scale();
             let after = diagnostics::energy(&self.scene, &self.next).scale();
             if before > 0.0 && after > factor * before {
-                return Err(StepError::EnergyGrowth {
+                return Some(StepError::EnergyGrowth {
                     step: self.next.step(),
                     ratio: after / before,
                     factor,
                 });
             }
         }
-        std::mem::swap(&mut self.state, &mut self.next);
-        Ok(())
+        None
     }
 
     /// The largest stable step of the integrator for the scene (estimated once, see
@@ -532,6 +546,7 @@ impl Simulation {
             if !keep_going() {
                 break;
             }
+            let controller = self.integrator.controller();
             let (scene, state, next) = (&self.scene, &self.state, &mut self.next);
             let integrator = &mut self.integrator;
             let at = pending.peek().copied();
@@ -539,7 +554,7 @@ impl Simulation {
                 Some(pool) => pool.install(|| integrator.step_free(scene, state, next, t_end, at)),
                 None => integrator.step_free(scene, state, next, t_end, at),
             }
-            .and_then(|stats| self.commit().map(|()| stats));
+            .and_then(|stats| self.commit(controller).map(|()| stats));
             match result {
                 Ok(stats) => trajectory.stats += stats,
                 Err(error) => return Err(Box::new(FailedRun { trajectory, error })),
