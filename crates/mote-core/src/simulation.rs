@@ -57,6 +57,21 @@ const MAX_STEPS: Real = 9_007_199_254_740_992.0;
 /// of the division, with room (2.0 / 1e-3 is 1999.9999999999998).
 const WHOLE_STEPS: Real = 1e-9;
 
+/// The number of steps of `dt` (finite, > 0) in `duration` (finite, >= 0): refused when
+/// it is not whole, or more than a run can count.
+fn whole_steps(duration: Real, dt: Real) -> Result<u64, StepError> {
+    // Finite and positive arguments: the ratio is a number (infinite past f64::MAX).
+    let ratio = duration / dt;
+    let steps = ratio.round();
+    if steps > MAX_STEPS {
+        return Err(StepError::TooManySteps { steps: ratio });
+    }
+    if (ratio - steps).abs() > WHOLE_STEPS * steps.max(1.0) {
+        return Err(StepError::NotWholeSteps { duration, dt });
+    }
+    Ok(steps as u64)
+}
+
 impl Trajectory {
     /// Reserves room for `frames` frames of `particles` particles, or says how much memory
     /// they need.
@@ -383,16 +398,7 @@ impl Simulation {
                 value: 0.0,
             }));
         }
-        // Finite and positive arguments: the ratio is a number (infinite past f64::MAX).
-        let ratio = duration / dt;
-        let steps = ratio.round();
-        if steps > MAX_STEPS {
-            return Err(failed(StepError::TooManySteps { steps: ratio }));
-        }
-        if (ratio - steps).abs() > WHOLE_STEPS * steps.max(1.0) {
-            return Err(failed(StepError::NotWholeSteps { duration, dt }));
-        }
-        let steps = steps as u64;
+        let steps = whole_steps(duration, dt).map_err(failed)?;
         let mut trajectory = Trajectory::default();
         trajectory
             .reserve(self.state.particle_count(), steps / record_every + 1)
@@ -494,6 +500,10 @@ impl Simulation {
                 counts.push(ratio.round() as u64);
             }
         }
+        let steps = match step {
+            Some(dt) => whole_steps(duration, dt).map_err(failed)?,
+            None => 0,
+        };
         let mut trajectory = Trajectory::default();
         trajectory
             .reserve(self.state.particle_count(), times.len() as u64)
@@ -501,19 +511,11 @@ impl Simulation {
         let Some(dt) = step else {
             return self.run_dense(t_end, times, trajectory, &mut keep_going);
         };
-        let ratio = duration / dt;
-        let steps = ratio.round();
-        if steps > MAX_STEPS {
-            return Err(failed(StepError::TooManySteps { steps: ratio }));
-        }
-        if (ratio - steps).abs() > WHOLE_STEPS * steps.max(1.0) {
-            return Err(failed(StepError::NotWholeSteps { duration, dt }));
-        }
         let mut next = counts.iter().peekable();
         while next.next_if_eq(&&0).is_some() {
             trajectory.record(self);
         }
-        for k in 1..=steps as u64 {
+        for k in 1..=steps {
             if !keep_going() {
                 break;
             }
