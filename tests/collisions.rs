@@ -436,3 +436,29 @@ fn a_placed_half_space_is_the_same_surface_as_its_normal_and_offset() {
     approx::assert_abs_diff_eq!(a, b, epsilon = 1e-12);
     approx::assert_abs_diff_eq!(placed.signed_distance(&a, 1.0), 1e-9, epsilon = 1e-12);
 }
+
+#[test]
+fn a_ball_added_first_keeps_its_own_radius() {
+    // The per-particle radii were dropped when the scene's first particles brought them (the
+    // list was only started for particles added after the first without one): a ball of
+    // radius 0.1 dropped on the ground then came to rest at y = 0 instead of 0.1.
+    let mut scene = Scene::new();
+    scene.set_gravity(Vec3::new(0.0, -9.8, 0.0)).unwrap();
+    scene
+        .add_particles([
+            Particle::new(Vec3::new(0.0, 0.5, 0.0)).with_radius(0.1),
+            Particle::new(Vec3::new(1.0, 0.5, 0.0)),
+        ])
+        .unwrap();
+    scene
+        .add_collider(Collider::new(Shape::half_space(Vec3::y(), 0.0).unwrap()))
+        .unwrap();
+    assert_eq!((scene.radius(0), scene.radius(1)), (0.1, 0.0));
+    let mut sim = Simulation::new(scene, VelocityVerlet::new());
+    sim.advance(1e-3, 2000).unwrap();
+    // At rest on the ground: the centre one radius up, within the contact skin (1e-9 m)
+    // and what gravity pulls in over one step before the response (g dt^2 = 1e-5 m).
+    let x = sim.state().positions();
+    assert!((x[0].y - 0.1).abs() < 2e-5, "ball at {}", x[0].y);
+    assert!(x[1].y.abs() < 2e-5, "point at {}", x[1].y);
+}

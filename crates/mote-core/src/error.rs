@@ -450,3 +450,47 @@ fn sample_rule(dt: &Option<Real>) -> String {
         None => "sample times must be finite, increase and lie inside the run".into(),
     }
 }
+
+/// A scene file could not be read or written ([`crate::scenefile`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneFileError {
+    /// The file could not be read or written.
+    #[error("{path}: {reason}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What the system said.
+        reason: String,
+    },
+    /// The file is not a valid scene: a TOML syntax error, an unknown key, a value of the
+    /// wrong type, a bad value, or a scene the engine refuses (a [`SceneError`] or
+    /// [`ShapeError`], named here by the table that made it).
+    #[error("{path}:{line}:{column}: {}{reason}", key_prefix(.key))]
+    Invalid {
+        /// The file (`"<string>"` for a scene parsed from text).
+        path: String,
+        /// The line, from 1.
+        line: usize,
+        /// The column, from 1.
+        column: usize,
+        /// The key at fault, as a path (`"cloth[0].mass"`); empty for a syntax error.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The scene holds something a file cannot describe (a user [`crate::Force`]).
+    #[error("the scene cannot be written as a file: {reason}")]
+    Unrepresentable {
+        /// What cannot be written.
+        reason: String,
+    },
+}
+
+/// `"key: "`, or nothing for no key.
+fn key_prefix(key: &str) -> String {
+    if key.is_empty() {
+        String::new()
+    } else {
+        format!("{key}: ")
+    }
+}

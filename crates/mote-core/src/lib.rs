@@ -11,7 +11,8 @@
 //! sources):
 //!
 //! ```text
-//! 9  report                                  the accuracy problems, work-precision
+//! 9  report  scenefile                       the accuracy problems, work-precision; scenes
+//!                                            as TOML files
 //! 8  simulation                              scene + state + integrator, stepped
 //! 7  stability                               stable_dt, the frequency estimate
 //! 6  integrate/                              Integrator, the registry, the total force,
@@ -47,6 +48,8 @@ pub mod math;
 pub mod problems;
 pub mod report;
 pub mod scene;
+#[cfg(feature = "files")]
+pub mod scenefile;
 pub mod simulation;
 pub mod stability;
 pub mod state;
@@ -55,7 +58,9 @@ pub mod stats;
 #[cfg(feature = "collision")]
 pub use collision::{Collider, Material, Response, Shape};
 pub use diagnostics::Energy;
-pub use error::{ForceError, ForceFault, Quantity, SceneError, ShapeError, StepError};
+pub use error::{
+    ForceError, ForceFault, Quantity, SceneError, SceneFileError, ShapeError, StepError,
+};
 pub use forces::{Coupling, Force, Jacobian};
 pub use integrate::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};
 #[cfg(feature = "implicit")]
@@ -72,7 +77,7 @@ pub use stats::StepStats;
 
 /// The floor of each module in the diagram of the crate docs.
 #[cfg(test)]
-const FLOORS: [(&str, u32); 17] = [
+const FLOORS: [(&str, u32); 18] = [
     ("math", 0),
     ("error", 1),
     ("stats", 1),
@@ -88,6 +93,7 @@ const FLOORS: [(&str, u32); 17] = [
     ("stability", 7),
     ("simulation", 8),
     ("report", 9),
+    ("scenefile", 9),
     ("lib", 10),
     ("main", 10),
 ];

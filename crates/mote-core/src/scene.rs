@@ -279,10 +279,12 @@ impl Scene {
                 }
             }
         }
-        if self.own_radius.is_empty() && particles.iter().any(|p| p.radius.is_some()) {
+        // Radii are kept per particle from the first one that has its own (the list stays
+        // empty until then; it may still be empty when the first particles bring theirs).
+        let radii = !self.own_radius.is_empty() || particles.iter().any(|p| p.radius.is_some());
+        if radii {
             self.own_radius.resize(start, None);
         }
-        let radii = !self.own_radius.is_empty();
         let (x0, v0) = (Arc::make_mut(&mut self.x0), Arc::make_mut(&mut self.v0));
         let (mass, inv_mass) = (
             Arc::make_mut(&mut self.mass),
@@ -449,6 +451,12 @@ impl Scene {
         self.colliders.len()
     }
 
+    /// The collision radius \[m\] of particles without their own
+    /// ([`Scene::set_particle_radius`]).
+    pub fn particle_radius(&self) -> Real {
+        self.default_radius
+    }
+
     /// The collision radius of particle `i` \[m\] (0: a point).
     pub fn radius(&self, i: usize) -> Real {
         self.own_radius
@@ -515,8 +523,9 @@ impl Scene {
     }
 
     /// The springs, in the order they were added, with their rest lengths resolved. The
-    /// stiffness is `(k/l) l` (the Hooke constant `k/l` is what is stored and used), so it can
-    /// differ from the one given in its last bit.
+    /// Hooke constant `k/l` is what is stored and used, so the stiffness given back is a `k`
+    /// whose `k/l` is that constant: it can differ from the one given in its last bit, and a
+    /// spring made from it is the same spring.
     pub fn springs(&self) -> impl ExactSizeIterator<Item = Spring> + '_ {
         let as_added: Vec<(usize, bool)> = if self.spring_ids.is_empty() {
             Vec::new()

@@ -1,47 +1,14 @@
 //! Integrators as Python classes with keyword options; a plain name also works.
 
 use mote_core::integrate::INTEGRATORS;
-use mote_core::{
-    AdaptiveOptions, BackwardEuler, Dop853, ForwardEuler, Hessian, ImplicitMidpoint, Integrator,
-    KenCarp4, LinearSolver, NewtonOptions, Real, Rk4, SymplecticEuler, Tolerance, TrBdf2, Tsit5,
-    VelocityVerlet,
-};
+use mote_core::{AdaptiveOptions, Hessian, LinearSolver, NewtonOptions, Real, Tolerance};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
 use crate::errors;
 
-/// What to build: the method and its options.
-#[derive(Debug, Clone, Copy)]
-pub enum Spec {
-    ForwardEuler,
-    SymplecticEuler,
-    VelocityVerlet,
-    Rk4,
-    BackwardEuler(NewtonOptions),
-    ImplicitMidpoint(NewtonOptions),
-    Tsit5(AdaptiveOptions),
-    Dop853(AdaptiveOptions),
-    TrBdf2(AdaptiveOptions, NewtonOptions),
-    KenCarp4(AdaptiveOptions, NewtonOptions),
-}
-
-impl Spec {
-    pub fn build(&self) -> Box<dyn Integrator> {
-        match *self {
-            Spec::ForwardEuler => Box::new(ForwardEuler::new()),
-            Spec::SymplecticEuler => Box::new(SymplecticEuler::new()),
-            Spec::VelocityVerlet => Box::new(VelocityVerlet::new()),
-            Spec::Rk4 => Box::new(Rk4::new()),
-            Spec::BackwardEuler(o) => Box::new(BackwardEuler::new(o)),
-            Spec::ImplicitMidpoint(o) => Box::new(ImplicitMidpoint::new(o)),
-            Spec::Tsit5(o) => Box::new(Tsit5::new(o)),
-            Spec::Dop853(o) => Box::new(Dop853::new(o)),
-            Spec::TrBdf2(o, n) => Box::new(TrBdf2::with_newton(o, n)),
-            Spec::KenCarp4(o, n) => Box::new(KenCarp4::with_newton(o, n)),
-        }
-    }
-}
+/// What to build: the method and its options (the core's).
+pub use mote_core::integrate::IntegratorSpec as Spec;
 
 /// Names accepted in place of an integrator object: the core's registry.
 fn names() -> Vec<&'static str> {

@@ -45,7 +45,7 @@
 
 pub(crate) mod shape;
 
-pub use shape::{Shape, ShapeError};
+pub use shape::{Shape, ShapeError, ShapeParams};
 
 use parry3d_f64::math::{Pose, Rot3};
 
@@ -201,6 +201,21 @@ impl Collider {
     /// The material.
     pub fn material(&self) -> Material {
         self.material
+    }
+
+    /// The collider's origin at time 0 \[m\].
+    pub fn position(&self) -> Vec3 {
+        self.position
+    }
+
+    /// The collider's orientation at time 0, as axis times angle \[rad\].
+    pub fn rotation(&self) -> Vec3 {
+        shape::nalgebra(self.orientation.to_scaled_axis())
+    }
+
+    /// The prescribed linear velocity [m/s] and angular velocity [rad/s] (zero when static).
+    pub fn motion(&self) -> (Vec3, Vec3) {
+        (self.velocity, self.angular_velocity)
     }
 
     /// Whether the collider moves.

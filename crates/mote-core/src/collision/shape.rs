@@ -2,6 +2,7 @@
 
 use std::fmt;
 use std::path::Path;
+use std::sync::Arc;
 
 use parry3d_f64::math::{Pose, Rot3, Vector};
 use parry3d_f64::query::Ray;
@@ -43,6 +44,71 @@ pub struct Shape {
     /// For a half-space: its unit outward normal in the shape's frame (the collision pass
     /// answers these analytically).
     pub(crate) plane: Option<Vec3>,
+    /// The arguments it was made from.
+    params: Arc<ShapeParams>,
+}
+
+/// The arguments a [`Shape`] was made from, as its constructor took them (what a scene
+/// file writes for it, [`Shape::params`]).
+#[derive(Debug, Clone)]
+pub enum ShapeParams {
+    /// [`Shape::half_space`]: outward normal (as given) and offset \[m\].
+    HalfSpace {
+        /// Outward normal, not necessarily of unit length.
+        normal: Vec3,
+        /// Offset along the unit normal \[m\].
+        offset: Real,
+    },
+    /// [`Shape::sphere`].
+    Sphere {
+        /// Radius \[m\].
+        radius: Real,
+    },
+    /// [`Shape::cuboid`].
+    Cuboid {
+        /// Half extents \[m\].
+        half_extents: Vec3,
+    },
+    /// [`Shape::capsule`].
+    Capsule {
+        /// One end of the axis \[m\].
+        a: Vec3,
+        /// The other end \[m\].
+        b: Vec3,
+        /// Radius \[m\].
+        radius: Real,
+    },
+    /// [`Shape::cylinder`].
+    Cylinder {
+        /// Half height along `y` \[m\].
+        half_height: Real,
+        /// Radius \[m\].
+        radius: Real,
+    },
+    /// [`Shape::convex_hull`].
+    ConvexHull {
+        /// The points \[m\].
+        points: Vec<Vec3>,
+    },
+    /// [`Shape::trimesh`] (and [`Shape::trimesh_from_obj`]).
+    TriMesh {
+        /// Vertices \[m\].
+        vertices: Vec<Vec3>,
+        /// Triangles, as vertex indices.
+        triangles: Vec<[usize; 3]>,
+    },
+    /// [`Shape::height_field`].
+    HeightField {
+        /// `heights[i][j]`, row `i` along `z`, column `j` along `x`.
+        heights: Vec<Vec<Real>>,
+        /// Extent in `x` and `z` and the height scale \[m\].
+        scale: Vec3,
+    },
+    /// [`Shape::compound`].
+    Compound {
+        /// Each part's position \[m\], rotation (axis times angle \[rad\]) and shape.
+        parts: Vec<(Vec3, Vec3, Shape)>,
+    },
 }
 
 impl fmt::Debug for Shape {
@@ -97,14 +163,20 @@ impl Shape {
     /// field of 1e200 m heights), and 1e100 m leaves room for both, far beyond any scene.
     pub const MAX_EXTENT: Real = 1e100;
 
-    fn solid(kind: &'static str, shape: SharedShape) -> Self {
+    fn solid(kind: &'static str, shape: SharedShape, params: ShapeParams) -> Self {
         Shape {
             shape,
             local: Pose::identity(),
             interior: Interior::Solid,
             kind,
             plane: None,
+            params: Arc::new(params),
         }
+    }
+
+    /// The arguments the shape was made from.
+    pub fn params(&self) -> &ShapeParams {
+        &self.params
     }
 
     /// The name of the kind of shape (`"sphere"`, `"triangle mesh"`, …).
@@ -137,7 +209,11 @@ impl Shape {
         let scaled = normal / largest;
         // parry's half-space passes through its frame's origin: shift it by the offset.
         let n = scaled / scaled.norm();
-        let mut plane = Shape::solid("half-space", SharedShape::halfspace(glam(&n)));
+        let mut plane = Shape::solid(
+            "half-space",
+            SharedShape::halfspace(glam(&n)),
+            ShapeParams::HalfSpace { normal, offset },
+        );
         plane.local = Pose::from_translation(glam(&(n * offset)));
         plane.plane = Some(n);
         Ok(plane)
@@ -146,7 +222,11 @@ impl Shape {
     /// A sphere of `radius` \[m\] centred on the collider's origin.
     pub fn sphere(radius: Real) -> Result<Self, ShapeError> {
         positive("sphere", "radius", radius)?;
-        Ok(Shape::solid("sphere", SharedShape::ball(radius)))
+        Ok(Shape::solid(
+            "sphere",
+            SharedShape::ball(radius),
+            ShapeParams::Sphere { radius },
+        ))
     }
 
     /// A box with `half_extents` \[m\] along the collider's axes.
@@ -161,6 +241,7 @@ impl Shape {
         Ok(Shape::solid(
             "cuboid",
             SharedShape::cuboid(half_extents.x, half_extents.y, half_extents.z),
+            ShapeParams::Cuboid { half_extents },
         ))
     }
 
@@ -172,6 +253,7 @@ impl Shape {
         Ok(Shape::solid(
             "capsule",
             SharedShape::capsule(glam(&a), glam(&b), radius),
+            ShapeParams::Capsule { a, b, radius },
         ))
     }
 
@@ -182,6 +264,10 @@ impl Shape {
         Ok(Shape::solid(
             "cylinder",
             SharedShape::cylinder(half_height, radius),
+            ShapeParams::Cylinder {
+                half_height,
+                radius,
+            },
         ))
     }
 
@@ -196,6 +282,9 @@ impl Shape {
                 "needs at least four points not all in one plane",
             ));
         }
+        let params = ShapeParams::ConvexHull {
+            points: points.to_vec(),
+        };
         let points: Vec<Vector> = points.iter().map(glam).collect();
         let hull = SharedShape::convex_hull(&points).ok_or_else(|| {
             degenerate(
@@ -203,7 +292,7 @@ impl Shape {
                 "needs at least four points not all in one plane",
             )
         })?;
-        Ok(Shape::solid("convex hull", hull))
+        Ok(Shape::solid("convex hull", hull, params))
     }
 
     /// A triangle mesh from `vertices` \[m\] and `triangles` (vertex indices).
@@ -242,6 +331,10 @@ impl Shape {
                 tri.swap(1, 2);
             }
         }
+        let params = ShapeParams::TriMesh {
+            vertices: vertices.to_vec(),
+            triangles: triangles.to_vec(),
+        };
         let vertices: Vec<Vector> = vertices.iter().map(glam).collect();
         let flags = if closed {
             TriMeshFlags::ORIENTED | TriMeshFlags::HALF_EDGE_TOPOLOGY
@@ -260,6 +353,7 @@ impl Shape {
             },
             kind: SHAPE,
             plane: None,
+            params: Arc::new(params),
         })
     }
 
@@ -326,6 +420,10 @@ impl Shape {
             interior: Interior::BelowHeightField,
             kind: SHAPE,
             plane: None,
+            params: Arc::new(ShapeParams::HeightField {
+                heights: heights.to_vec(),
+                scale,
+            }),
         })
     }
 
@@ -338,7 +436,7 @@ impl Shape {
             return Err(degenerate(SHAPE, "no parts"));
         }
         let mut placed = Vec::with_capacity(parts.len());
-        for (i, (position, axis_angle, part)) in parts.into_iter().enumerate() {
+        for (i, (position, axis_angle, part)) in parts.iter().enumerate() {
             finite(SHAPE, &format!("parts[{i}].position"), position.as_slice())?;
             finite(
                 SHAPE,
@@ -361,10 +459,14 @@ impl Shape {
                     ),
                 ));
             }
-            let pose = Pose::from_parts(glam(&position), rotation(&axis_angle));
-            placed.push((pose * part.local, part.shape));
+            let pose = Pose::from_parts(glam(position), rotation(axis_angle));
+            placed.push((pose * part.local, part.shape.clone()));
         }
-        Ok(Shape::solid(SHAPE, SharedShape::compound(placed)))
+        Ok(Shape::solid(
+            SHAPE,
+            SharedShape::compound(placed),
+            ShapeParams::Compound { parts },
+        ))
     }
 }
 

@@ -44,7 +44,19 @@ impl Link {
     /// Its stiffness `k = (k/l) l` [N per unit strain] (to rounding: the Hooke constant is
     /// what is stored).
     pub(crate) fn stiffness(&self) -> Real {
-        self.hooke * self.l
+        // `(k/l) l` can miss `k` in its last bits: of it and its nearest neighbours, the one
+        // that divided by `l` gives back the stored constant, so that a spring made again
+        // from its stiffness (a scene written to a file and read back) is the same spring.
+        let k = self.hooke * self.l;
+        if !(k.is_finite() && k > 0.0) {
+            return k;
+        }
+        let bits = k.to_bits();
+        [0i64, 1, -1, 2, -2]
+            .into_iter()
+            .map(|d| Real::from_bits(bits.wrapping_add_signed(d)))
+            .find(|&c| c / self.l == self.hooke)
+            .unwrap_or(k)
     }
 
     /// The same spring with its endpoints in increasing order (the force on each endpoint is

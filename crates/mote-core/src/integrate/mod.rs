@@ -23,7 +23,7 @@ pub use explicit::{ForwardEuler, Rk4, SymplecticEuler, VelocityVerlet};
 pub use implicit::{BackwardEuler, ImplicitMidpoint};
 #[cfg(feature = "implicit")]
 pub use newton::{Hessian, LinearSolver, NewtonOptions};
-pub use registry::{INTEGRATORS, IntegratorInfo, by_name};
+pub use registry::{INTEGRATORS, IntegratorInfo, IntegratorSpec, by_name};
 
 use std::fmt;
 use std::sync::atomic::{AtomicU64, Ordering};
