@@ -23,6 +23,7 @@ from ._errors import (
     InternalError,
     MoteError,
     SceneError,
+    SceneFileError,
     ShapeError,
     StabilityError,
     StabilityWarning,
@@ -44,6 +45,7 @@ from ._mote import (
     TrBdf2,
     KenCarp4,
     Scene,
+    SceneFile,
     Simulation,
     State,
     StepStats,
@@ -53,6 +55,7 @@ from ._mote import (
     __version__,
     integrators,
 )
+from .sweeps import sweep
 from .shapes import Capsule, Compound, ConvexHull, Cuboid, Cylinder, HalfSpace, HeightField, Shape, Sphere, TriMesh
 
 from . import _errors as _errors_module
@@ -60,6 +63,7 @@ from . import shapes as _shapes_module
 
 __all__ = [
     "Scene",
+    "SceneFile",
     "Simulation",
     "State",
     "StepStats",
@@ -80,6 +84,7 @@ __all__ = [
     "ImplicitMidpoint",
     "TrBdf2",
     "KenCarp4",
+    "sweep",
     "__version__",
     *_shapes_module.__all__,
     *_errors_module.__all__,

@@ -32,6 +32,16 @@ class ShapeError(SceneError):
     ``value``, ...)."""
 
 
+class SceneFileError(SceneError):
+    """A scene file could not be read, or a scene cannot be written as one.
+
+    The message is ``path:line:column: key: reason``, e.g.
+    ``cloth.toml:7:1: cloth[0].stifness: unknown field `stifness`, expected one of ...``.
+    Attributes: ``path``, ``line``, ``column``, ``key`` and ``reason`` (a file that cannot
+    be opened has only ``path`` and ``reason``; a scene with a Python force cannot be
+    written, ``reason`` says so)."""
+
+
 class StateError(MoteError, ValueError):
     """A state does not fit the simulation. Attributes: ``scene_particles`` and
     ``state_particles`` for a wrong particle count, ``particle`` and ``quantity`` for a
@@ -92,6 +102,7 @@ __all__ = [
     "InputError",
     "SceneError",
     "ShapeError",
+    "SceneFileError",
     "StateError",
     "TimeStepError",
     "DivergenceError",

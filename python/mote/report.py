@@ -18,6 +18,7 @@ import numpy as np
 
 from . import _mote
 from ._errors import ConvergenceError, DivergenceError, MoteError, StepSizeError
+from .sweeps import map_tasks
 
 #: The engine's integrator registry: names in order, and their labels.
 INTEGRATORS = [name for name, _, _, _ in _mote.integrators()]
@@ -81,6 +82,33 @@ def cheapest(runs: Sequence[Dict[str, Any]], target: float) -> Optional[Dict[str
     return min(good, key=lambda r: r["wall"]) if good else None
 
 
+def _accuracy_series(task: "tuple[str, str, bool, int]") -> List[Dict[str, Any]]:
+    """One problem and one integrator over its sweep of steps (or tolerances), cut short
+    once its runs take longer than ``BUDGET`` (see there)."""
+    name, integrator, quick, repeats = task
+    problem = _mote.Problem(name)
+    runs: List[Dict[str, Any]] = []
+    best, wall = math.inf, 0.0
+    settings = (QUICK_RTOLS if quick else RTOLS) if integrator in ADAPTIVE else (QUICK_SWEEP if quick else SWEEP)
+    for setting in settings:
+        times = 0 if wall > 1.0 else (1 if quick else repeats)
+        if integrator in ADAPTIVE:
+            method = getattr(_mote, _CLASSES[integrator])(rtol=setting, atol=1e-3 * setting * problem.length)
+            run = problem.measure(method, 1, repeats=times)
+            run["rtol"] = setting
+        else:
+            run = problem.measure(integrator, setting, repeats=times)
+            run["rtol"] = None
+        run["integrator"] = integrator
+        runs.append(run)
+        wall = run["wall"]
+        if run["failure"] is None:
+            best = min(best, run["max_error"])
+        if wall > BUDGET and (best <= 1e-6 or wall > LONG_BUDGET or quick):
+            break
+    return runs
+
+
 def accuracy(
     problems: Optional[Iterable[str]] = None,
     integrators: Optional[Iterable[str]] = None,
@@ -88,46 +116,24 @@ def accuracy(
     quick: bool = False,
     repeats: int = 3,
     progress: bool = True,
+    client: Any = None,
 ) -> Dict[str, Any]:
     """Runs the work-precision sweep and writes ``accuracy.csv``, ``accuracy.json``,
-    ``accuracy.md`` and ``accuracy_<problem>.png``; returns the JSON content."""
+    ``accuracy.md`` and ``accuracy_<problem>.png``; returns the JSON content. With a Dask
+    ``client``, each problem and integrator's sweep runs as one task on its workers (the
+    times are then the workers')."""
     problems = list(problems or _mote.Problem.names())
     integrators = list(integrators or INTEGRATORS)
-    sweep = QUICK_SWEEP if quick else SWEEP
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rtols = QUICK_RTOLS if quick else RTOLS
-    bar = Progress(len(problems) * sum(len(rtols) if i in ADAPTIVE else len(sweep) for i in integrators), progress)
-    runs: List[Dict[str, Any]] = []
+    series = [(name, integrator, quick, repeats) for name in problems for integrator in integrators]
+    bar = Progress(len(series), progress)
+    done = lambda i: bar.step(f"{series[i][0]} {LABELS.get(series[i][1], series[i][1])}")  # noqa: E731
+    runs: List[Dict[str, Any]] = [r for rs in map_tasks(_accuracy_series, series, client=client, done=done) for r in rs]
     references: Dict[str, Any] = {}
     for name in problems:
-        problem = _mote.Problem(name)
-        reference = problem.reference()
+        reference = _mote.Problem(name).reference()
         references[name] = None if reference is None else {"dt": reference[0], "self_convergence": reference[1]}
-        for integrator in integrators:
-            slow, best, wall = False, math.inf, 0.0
-            settings = (QUICK_RTOLS if quick else RTOLS) if integrator in ADAPTIVE else sweep
-            for setting in settings:
-                label = f"{name} {LABELS.get(integrator, integrator)} " + (
-                    f"rtol={setting:.1e}" if integrator in ADAPTIVE else f"n={setting}")
-                if slow:
-                    bar.step(label)
-                    continue
-                times = 0 if wall > 1.0 else (1 if quick else repeats)
-                if integrator in ADAPTIVE:
-                    method = getattr(_mote, _CLASSES[integrator])(rtol=setting, atol=1e-3 * setting * problem.length)
-                    run = problem.measure(method, 1, repeats=times)
-                    run["rtol"] = setting
-                else:
-                    run = problem.measure(integrator, setting, repeats=times)
-                    run["rtol"] = None
-                run["integrator"] = integrator
-                runs.append(run)
-                wall = run["wall"]
-                if run["failure"] is None:
-                    best = min(best, run["max_error"])
-                slow = wall > BUDGET and (best <= 1e-6 or wall > LONG_BUDGET or quick)
-                bar.step(label)
     orders = {
         p: {i: fitted_order([r for r in runs if r["problem"] == p and r["integrator"] == i])
             for i in integrators if i not in ADAPTIVE}
@@ -405,40 +411,44 @@ def extreme_cases(quick: bool) -> Dict[str, Callable[[], _mote.Scene]]:
 
 
 STIFFNESSES = [1e2, 1e4, 1e6, 1e8, 1e10, 1e12]
+#: The scenes of the stability matrix, by name, at stiffness k.
+STABILITY_SCENES: Dict[str, Callable[[float], _mote.Scene]] = {"stiff chain": stiff_chain, "cloth-8": cloth_scene}
 STEPS = [1e-4, 1e-3, 1e-2, 1e-1, 1.0]
 
 
-def stability(out: "str | Path" = "report", quick: bool = False, progress: bool = True) -> Dict[str, Any]:
+def _stability_task(task: "tuple[str, Optional[float], float, str, int, bool]") -> Dict[str, Any]:
+    """One cell of the matrix (a scene of ``STABILITY_SCENES`` at stiffness k) or one
+    extreme case (k None), by name, so that a task pickles."""
+    scene_name, k, dt, integrator, steps, quick = task
+    if k is None:
+        cell = _run_cell(extreme_cases(quick)[scene_name], integrator, dt, steps)
+        cell.update(scene=scene_name, steps=steps)
+    else:
+        cell = _run_cell(lambda: STABILITY_SCENES[scene_name](k), integrator, dt, steps)
+        cell.update(scene=scene_name, stiffness=k, steps=steps)
+    return cell
+
+
+def stability(out: "str | Path" = "report", quick: bool = False, progress: bool = True, client: Any = None) -> Dict[str, Any]:
     """Runs the stability matrix and the extreme cases and writes ``stability.csv``,
     ``stability.json``, ``stability.md`` and ``stability_<scene>.png``; returns the JSON
-    content."""
+    content. With a Dask ``client``, each cell runs as a task on its workers."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ks = [1e2, 1e6, 1e10] if quick else STIFFNESSES
     dts = [1e-3, 1e-1] if quick else STEPS
-    scenes = {"stiff chain": stiff_chain} if quick else {"stiff chain": stiff_chain, "cloth-8": cloth_scene}
+    scenes = ["stiff chain"] if quick else list(STABILITY_SCENES)
     steps = 50 if quick else 200
     extremes = extreme_cases(quick)
     extreme_dts = [1e-3, 1 / 60]
-    bar = Progress(len(scenes) * len(ks) * len(dts) * len(INTEGRATORS) + len(extremes) * len(extreme_dts) * len(INTEGRATORS), progress)
-    cells: List[Dict[str, Any]] = []
-    for scene_name, make in scenes.items():
-        for k in ks:
-            for dt in dts:
-                for integrator in INTEGRATORS:
-                    cell = _run_cell(lambda: make(k), integrator, dt, steps)
-                    cell.update(scene=scene_name, stiffness=k, steps=steps)
-                    cells.append(cell)
-                    bar.step(f"{scene_name} k={k:.0e} dt={dt:.0e} {integrator}")
-    extreme: List[Dict[str, Any]] = []
-    for case, make in extremes.items():
-        for dt in extreme_dts:
-            for integrator in INTEGRATORS:
-                n_steps = 3 if "particles" in case else 60
-                cell = _run_cell(make, integrator, dt, n_steps)
-                cell.update(scene=case, steps=n_steps)
-                extreme.append(cell)
-                bar.step(f"{case} {integrator}")
+    matrix = [(scene_name, k, dt, integrator, steps, quick) for scene_name in scenes for k in ks for dt in dts for integrator in INTEGRATORS]
+    corner = [(case, None, dt, integrator, 3 if "particles" in case else 60, quick)
+              for case in extremes for dt in extreme_dts for integrator in INTEGRATORS]
+    tasks = matrix + corner
+    bar = Progress(len(tasks), progress)
+    done = lambda i: bar.step(f"{tasks[i][0]} dt={tasks[i][2]:.0e} {tasks[i][3]}")  # noqa: E731
+    results = map_tasks(_stability_task, tasks, client=client, done=done)
+    cells, extreme = results[: len(matrix)], results[len(matrix):]
     result = {"cells": cells, "extreme": extreme, "steps": steps}
     _write_csv(out / "stability.csv", cells + extreme)
     (out / "stability.json").write_text(json.dumps(result, indent=1, default=_json))
@@ -520,13 +530,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         p.add_argument("--out", default="report", help="output directory (default: report)")
         p.add_argument("--quick", action="store_true", help="a reduced sweep (what CI runs)")
         p.add_argument("--no-progress", action="store_true")
+        p.add_argument("--dask", metavar="ADDRESS", help="run the sweep's tasks on this Dask scheduler (tcp://host:8786)")
     args = parser.parse_args(argv)
+    client = None
+    if args.dask:
+        from dask.distributed import Client
+
+        client = Client(args.dask)
     if args.report == "accuracy":
-        result = accuracy(args.problems, args.integrators, args.out, args.quick, args.repeats, not args.no_progress)
+        result = accuracy(args.problems, args.integrators, args.out, args.quick, args.repeats, not args.no_progress, client)
         print((Path(args.out) / "accuracy.md").read_text().split("\n## ", 3)[0:3][0])
         for p, orders in result["orders"].items():
             print(p, {LABELS[i]: (None if o is None else round(o, 2)) for i, o in orders.items()})
     else:
-        stability(args.out, args.quick, not args.no_progress)
+        stability(args.out, args.quick, not args.no_progress, client)
     print(f"wrote {args.out}/{args.report}.md, .csv, .json and PNG pictures")
     return 0

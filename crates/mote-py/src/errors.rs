@@ -1,6 +1,6 @@
 //! Rust errors to Python exceptions (`mote._errors`), in one exhaustive match per error type.
 
-use mote_core::{Quantity, SceneError, ShapeError, StepError};
+use mote_core::{Quantity, SceneError, SceneFileError, ShapeError, StepError};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError};
 use pyo3::prelude::*;
 
@@ -199,6 +199,30 @@ pub fn shape(py: Python<'_>, e: ShapeError) -> PyErr {
         ShapeError::Obj { path, reason } => vec![("path", v(path)), ("reason", v(reason))],
     };
     raise(py, "ShapeError", message, &fields)
+}
+
+/// `SceneFileError`, with the file, line, column and key as attributes.
+pub fn scene_file(py: Python<'_>, e: SceneFileError) -> PyErr {
+    let message = e.to_string();
+    let v = |x: &dyn ToValue| x.to_value(py);
+    let fields: Vec<(&str, Py<PyAny>)> = match &e {
+        SceneFileError::Io { path, reason } => vec![("path", v(path)), ("reason", v(reason))],
+        SceneFileError::Invalid {
+            path,
+            line,
+            column,
+            key,
+            reason,
+        } => vec![
+            ("path", v(path)),
+            ("line", v(line)),
+            ("column", v(column)),
+            ("key", v(key)),
+            ("reason", v(reason)),
+        ],
+        SceneFileError::Unrepresentable { reason } => vec![("reason", v(reason))],
+    };
+    raise(py, "SceneFileError", message, &fields)
 }
 
 /// The exception for a failed step, with the fields of its Rust variant as attributes; a

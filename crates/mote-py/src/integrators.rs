@@ -28,39 +28,16 @@ pub fn integrators() -> Vec<(&'static str, &'static str, bool, bool)> {
 pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny>)> {
     let py = obj.py();
     if let Ok(name) = obj.extract::<String>() {
-        let instance = match name.as_str() {
-            "forward_euler" => Bound::new(py, PyForwardEuler)?.into_any(),
-            "symplectic_euler" => Bound::new(py, PySymplecticEuler)?.into_any(),
-            "velocity_verlet" => Bound::new(py, PyVelocityVerlet)?.into_any(),
-            "rk4" => Bound::new(py, PyRk4)?.into_any(),
-            "backward_euler" => {
-                Bound::new(py, PyBackwardEuler(NewtonOptions::default()))?.into_any()
-            }
-            "implicit_midpoint" => {
-                Bound::new(py, PyImplicitMidpoint(NewtonOptions::default()))?.into_any()
-            }
-            "tsit5" => Bound::new(py, PyTsit5(AdaptiveOptions::default()))?.into_any(),
-            "dop853" => Bound::new(py, PyDop853(AdaptiveOptions::default()))?.into_any(),
-            "trbdf2" => Bound::new(
+        let Some(spec) = Spec::by_name(&name) else {
+            return Err(errors::input(
                 py,
-                PyTrBdf2(AdaptiveOptions::default(), NewtonOptions::default()),
-            )?
-            .into_any(),
-            "kencarp4" => Bound::new(
-                py,
-                PyKenCarp4(AdaptiveOptions::default(), NewtonOptions::default()),
-            )?
-            .into_any(),
-            _ => {
-                return Err(errors::input(
-                    py,
-                    format!(
-                        "integrator: unknown name {name:?}; expected one of {:?}",
-                        names()
-                    ),
-                ));
-            }
+                format!(
+                    "integrator: unknown name {name:?}; expected one of {:?}",
+                    names()
+                ),
+            ));
         };
+        let instance = object(py, spec)?;
         return resolve(&instance);
     }
     let spec = if obj.cast::<PyForwardEuler>().is_ok() {
@@ -94,6 +71,22 @@ pub fn resolve<'py>(obj: &Bound<'py, PyAny>) -> PyResult<(Spec, Bound<'py, PyAny
         ));
     };
     Ok((spec, obj.clone()))
+}
+
+/// The Python integrator object of `spec`.
+pub fn object(py: Python<'_>, spec: Spec) -> PyResult<Bound<'_, PyAny>> {
+    Ok(match spec {
+        Spec::ForwardEuler => Bound::new(py, PyForwardEuler)?.into_any(),
+        Spec::SymplecticEuler => Bound::new(py, PySymplecticEuler)?.into_any(),
+        Spec::VelocityVerlet => Bound::new(py, PyVelocityVerlet)?.into_any(),
+        Spec::Rk4 => Bound::new(py, PyRk4)?.into_any(),
+        Spec::BackwardEuler(n) => Bound::new(py, PyBackwardEuler(n))?.into_any(),
+        Spec::ImplicitMidpoint(n) => Bound::new(py, PyImplicitMidpoint(n))?.into_any(),
+        Spec::Tsit5(o) => Bound::new(py, PyTsit5(o))?.into_any(),
+        Spec::Dop853(o) => Bound::new(py, PyDop853(o))?.into_any(),
+        Spec::TrBdf2(o, n) => Bound::new(py, PyTrBdf2(o, n))?.into_any(),
+        Spec::KenCarp4(o, n) => Bound::new(py, PyKenCarp4(o, n))?.into_any(),
+    })
 }
 
 macro_rules! explicit {

@@ -6,6 +6,7 @@ mod force;
 mod integrators;
 mod report;
 mod scene;
+mod scenefile;
 mod shapes;
 mod signals;
 mod simulation;
@@ -15,6 +16,7 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scene::PyScene>()?;
+    m.add_class::<scenefile::PySceneFile>()?;
     m.add_class::<simulation::PySimulation>()?;
     m.add_class::<simulation::PyState>()?;
     m.add_class::<simulation::PyStepStats>()?;

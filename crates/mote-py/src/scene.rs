@@ -34,6 +34,19 @@ impl PyScene {
     }
 }
 
+impl PyScene {
+    /// A Python scene of a scene read from a file, recorded by its text.
+    pub fn loaded(py: Python<'_>, scene: mote_core::Scene) -> PyResult<Self> {
+        let text = mote_core::scenefile::to_toml(&scene).map_err(|e| errors::scene_file(py, e))?;
+        let ops = PyList::empty(py);
+        ops.append(("_toml", (text,), PyDict::new(py)))?;
+        Ok(PyScene {
+            inner: scene,
+            ops: ops.unbind(),
+        })
+    }
+}
+
 fn ids(py: Python<'_>, range: std::ops::Range<usize>) -> Bound<'_, PyArray1<i64>> {
     PyArray1::from_vec(py, (range.start as i64..range.end as i64).collect())
 }
@@ -434,6 +447,41 @@ impl PyScene {
         })
     }
 
+    /// The scene of the TOML scene file at `path` (see `docs/scenes.md`); its `[integrator]`
+    /// and `[run]` tables are read by `mote.SceneFile.read`. Raises `SceneFileError` naming
+    /// the file, line and key of what is wrong.
+    #[staticmethod]
+    fn from_toml(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        let file = crate::scenefile::read(py, path)?;
+        PyScene::loaded(py, file.scene)
+    }
+
+    /// The scene as a TOML scene file's text: every particle and spring listed, the colliders
+    /// with their shapes' arguments; `Scene.from_toml` of it gives the same scene, bit for bit.
+    /// A scene with a Python force cannot be written (`SceneFileError`).
+    fn to_toml(&self, py: Python<'_>) -> PyResult<String> {
+        errors::guard(py, "Scene.to_toml", || {
+            mote_core::scenefile::to_toml(&self.inner).map_err(|e| errors::scene_file(py, e))
+        })
+    }
+
+    /// Makes this empty scene the one a scene file's text describes (how a loaded scene
+    /// pickles: by the text `to_toml` writes, which needs no other file).
+    fn _toml(&mut self, py: Python<'_>, text: &str) -> PyResult<()> {
+        errors::guard(py, "Scene._toml", || {
+            if self.inner.particle_count() > 0 || !self.ops.bind(py).is_empty() {
+                return Err(convert::input(
+                    "a scene file is read into an empty Scene".into(),
+                ));
+            }
+            let file = mote_core::scenefile::SceneFile::parse(text, "<pickle>", ".".as_ref())
+                .map_err(|e| errors::scene_file(py, e))?;
+            self.inner = file.scene;
+            let args = (text,).into_pyobject(py)?;
+            self.record(py, "_toml", args, None)
+        })
+    }
+
     /// Adds a general force `fn(x, v, t) -> (N, 3)` [N]; `jacobian(x, v, t) -> (dfdx, dfdv)`,
     /// each (N, 3, 3) per-particle blocks, is optional (implicit integrators otherwise use
     /// finite differences). Returns its index. An exception the callback raises ends the step
@@ -537,6 +585,47 @@ impl PyScene {
         PyArray1::from_slice(py, self.inner.masses())
     }
 
+    /// The springs as arrays (copies), in the order they were added: ``pairs`` (S, 2) of
+    /// particle indices, ``stiffness`` [N per unit strain], ``damping`` [N s/m] and
+    /// ``rest_length`` [m], each (S,).
+    #[getter]
+    fn springs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let count = self.inner.spring_count();
+        let (mut pairs, mut k, mut c, mut l) = (
+            Vec::with_capacity(2 * count),
+            Vec::with_capacity(count),
+            Vec::with_capacity(count),
+            Vec::with_capacity(count),
+        );
+        for s in self.inner.springs() {
+            pairs.extend([s.a as i64, s.b as i64]);
+            k.push(s.stiffness);
+            c.push(s.damping);
+            l.push(s.rest_length.unwrap_or(Real::NAN));
+        }
+        let d = PyDict::new(py);
+        d.set_item("pairs", PyArray1::from_vec(py, pairs).reshape([count, 2])?)?;
+        d.set_item("stiffness", PyArray1::from_vec(py, k))?;
+        d.set_item("damping", PyArray1::from_vec(py, c))?;
+        d.set_item("rest_length", PyArray1::from_vec(py, l))?;
+        Ok(d)
+    }
+
+    /// The colliders, each as the dict of its scene-file table: ``shape`` and the shape's
+    /// arguments, ``position`` [m], ``rotation`` (axis times angle [rad]), ``velocity`` and
+    /// ``angular_velocity`` if it moves, ``material``.
+    #[getter]
+    fn colliders<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let list = PyList::empty(py);
+        for c in self.inner.colliders() {
+            list.append(toml_to_python(
+                py,
+                &toml::Value::Table(mote_core::scenefile::collider_table(c)),
+            )?)?;
+        }
+        Ok(list)
+    }
+
     /// Whether each particle is pinned (N,) (a copy).
     #[getter]
     fn pinned<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
@@ -582,6 +671,31 @@ pub fn _scene_from_ops(py: Python<'_>, ops: &Bound<'_, PyList>) -> PyResult<Py<P
             .call_method(method.as_str(), args, Some(&kwargs))?;
     }
     Ok(scene)
+}
+
+/// A TOML value as Python's: tables as dicts, arrays as lists.
+fn toml_to_python<'py>(py: Python<'py>, value: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match value {
+        toml::Value::String(s) => s.into_pyobject(py)?.into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(f) => f.into_pyobject(py)?.into_any(),
+        toml::Value::Boolean(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        toml::Value::Datetime(d) => d.to_string().into_pyobject(py)?.into_any(),
+        toml::Value::Array(items) => {
+            let list = PyList::empty(py);
+            for item in items {
+                list.append(toml_to_python(py, item)?)?;
+            }
+            list.into_any()
+        }
+        toml::Value::Table(table) => {
+            let dict = PyDict::new(py);
+            for (key, item) in table {
+                dict.set_item(key, toml_to_python(py, item)?)?;
+            }
+            dict.into_any()
+        }
+    })
 }
 
 trait FirstIds {

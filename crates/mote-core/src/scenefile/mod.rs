@@ -186,6 +186,20 @@ pub fn to_toml(scene: &Scene) -> Result<String, SceneFileError> {
     })
 }
 
+/// The `[[collider]]` table a file holds for `collider`: its shape's name and arguments,
+/// `position`, `rotation` (axis times angle), its motion if it moves, and its `material`.
+///
+/// ```
+/// use mote_core::{Collider, Shape, Vec3};
+/// let ball = Collider::new(Shape::sphere(0.5).unwrap()).at(Vec3::new(0.0, 1.0, 0.0));
+/// let table = mote_core::scenefile::collider_table(&ball);
+/// assert_eq!(table["shape"].as_str(), Some("sphere"));
+/// assert_eq!(table["radius"].as_float(), Some(0.5));
+/// ```
+pub fn collider_table(collider: &crate::collision::Collider) -> toml::Table {
+    write::collider(collider)
+}
+
 /// The text being read, to turn byte offsets into lines.
 pub(crate) struct Source<'a> {
     name: &'a str,

@@ -57,7 +57,11 @@ pub(super) fn file(file: &SceneFile) -> Result<String, SceneFileError> {
         root.insert("springs".into(), Value::Array(vec![springs(scene)]));
     }
     if scene.collider_count() > 0 {
-        let colliders = scene.colliders().iter().map(collider).collect();
+        let colliders = scene
+            .colliders()
+            .iter()
+            .map(|c| Value::Table(collider(c)))
+            .collect();
         root.insert("collider".into(), Value::Array(colliders));
     }
     if let Some(spec) = &file.integrator {
@@ -207,7 +211,7 @@ fn shape(params: &ShapeParams, t: &mut Table) {
     }
 }
 
-fn collider(c: &Collider) -> Value {
+pub(super) fn collider(c: &Collider) -> Table {
     let mut t = Table::new();
     shape(c.shape().params(), &mut t);
     t.insert("position".into(), vec3(&c.position()));
@@ -229,7 +233,7 @@ fn collider(c: &Collider) -> Value {
     }
     material.insert("friction".into(), num(m.friction));
     t.insert("material".into(), Value::Table(material));
-    Value::Table(t)
+    t
 }
 
 fn integrator(spec: &IntegratorSpec) -> Table {
