@@ -537,12 +537,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from dask.distributed import Client
 
         client = Client(args.dask)
-    if args.report == "accuracy":
-        result = accuracy(args.problems, args.integrators, args.out, args.quick, args.repeats, not args.no_progress, client)
-        print((Path(args.out) / "accuracy.md").read_text().split("\n## ", 3)[0:3][0])
-        for p, orders in result["orders"].items():
-            print(p, {LABELS[i]: (None if o is None else round(o, 2)) for i, o in orders.items()})
-    else:
-        stability(args.out, args.quick, not args.no_progress, client)
+    try:
+        if args.report == "accuracy":
+            result = accuracy(args.problems, args.integrators, args.out, args.quick, args.repeats, not args.no_progress, client)
+            print((Path(args.out) / "accuracy.md").read_text().split("\n## ", 3)[0:3][0])
+            for p, orders in result["orders"].items():
+                print(p, {LABELS[i]: (None if o is None else round(o, 2)) for i, o in orders.items()})
+        else:
+            stability(args.out, args.quick, not args.no_progress, client)
+    finally:
+        if client is not None:
+            client.close()
     print(f"wrote {args.out}/{args.report}.md, .csv, .json and PNG pictures")
     return 0

@@ -4,10 +4,14 @@ same as run here."""
 
 from concurrent.futures import ProcessPoolExecutor
 
+import json
+
 import numpy as np
 import pytest
 
 import mote
+from mote import report
+from mote.__main__ import main
 from mote.problems import chain
 
 pd = pytest.importorskip("pandas")
@@ -68,10 +72,12 @@ def test_a_dask_cluster_gives_the_same_table_and_report(serial, tmp_path):
             table = mote.sweep(lambda k, method: make(k * stiff / 1e3, method), GRID, duration=0.05, dt=1e-4,
                                observe=lowest, client=client)
             pd.testing.assert_frame_equal(numbers(table), numbers(serial))
-            from mote import report
-
-            spread = report.stability(out=tmp_path / "dask", quick=True, progress=False, client=client)
+            # The report's cells, through the command line's --dask.
+            assert main(["report", "stability", "--quick", "--no-progress", "--out", str(tmp_path / "dask"),
+                         "--dask", cluster.scheduler_address]) == 0
+    spread = json.loads((tmp_path / "dask" / "stability.json").read_text())
     here = report.stability(out=tmp_path / "here", quick=True, progress=False)
+    here = json.loads((tmp_path / "here" / "stability.json").read_text())
     key = lambda c: (c["scene"], c.get("stiffness"), c["dt"], c["integrator"], c["outcome"], c.get("step"))  # noqa: E731
     assert [key(c) for c in spread["cells"] + spread["extreme"]] == [key(c) for c in here["cells"] + here["extreme"]]
 
