@@ -191,6 +191,8 @@ def run_simulation(
     done = 0
     with open(stats_path, "w", newline="") as stats_file:
         stats_csv: Optional[Any] = None
+        first_step = sim.step_count
+        last_recorded = sim.time
         try:
             writer.append(sim.time, sim.positions, sim.velocities, _energy(sim))
             frames = 1
@@ -207,10 +209,17 @@ def run_simulation(
                 if done % record_every == 0 or done == steps:
                     writer.append(sim.time, sim.positions, sim.velocities, _energy(sim))
                     frames += 1
+                    last_recorded = sim.time
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix_str(f"t = {sim.time:.4g} s", refresh=False)
         except KeyboardInterrupt:
+            # Ctrl-C lands between steps, or just after one whose result it pre-empted: the
+            # state is that of the last completed step, which ends the trajectory.
+            done = sim.step_count - first_step
+            if sim.time != last_recorded:
+                writer.append(sim.time, sim.positions, sim.velocities, _energy(sim))
+                frames += 1
             outcome, message = "interrupted", f"stopped by Ctrl-C after {done} of {steps} steps"
         except _errors.MoteError as e:
             outcome, message = type(e).__name__, str(e)

@@ -86,6 +86,13 @@ def test_a_loaded_scene_writes_reads_and_pickles_to_the_same_scene(tmp_path):
     np.testing.assert_array_equal(runs[0], runs[1])
     np.testing.assert_array_equal(runs[0], runs[2])
     assert scene.colliders[0]["shape"] == "sphere" and scene.colliders[0]["radius"] == 0.2
+    # A simulation of it pickles mid-run and resumes bit for bit.
+    sim = mote.Simulation(scene, "symplectic_euler")
+    sim.advance(1e-4, 500)
+    resumed = pickle.loads(pickle.dumps(sim))
+    sim.advance(1e-4, 500)
+    resumed.advance(1e-4, 500)
+    np.testing.assert_array_equal(sim.positions, resumed.positions)
 
 
 def test_a_scene_built_in_python_writes_to_a_file(tmp_path):
@@ -262,3 +269,36 @@ def test_every_example_scene_runs_a_little(tmp_path):
         dt = file.run["dt"]
         result = run_scene(file, tmp_path / path.stem, duration=3 * dt, progress=False)
         assert result.finished, (path.name, result.message)
+
+
+def test_ctrl_c_stops_mote_run_and_keeps_what_ran(tmp_path):
+    """A real SIGINT to a running `mote run`: it ends with code 130 at a completed step, and
+    its trajectory (streamed HDF5) holds the frames up to there, readable."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    long_run = CHAIN.replace("duration = 0.5", "duration = 1000.0").replace("record_every = 10", "record_every = 100")
+    path = write(tmp_path, long_run)
+    out = tmp_path / "o"
+    process = subprocess.Popen([sys.executable, "-m", "mote", "run", str(path), "--out", str(out), "--format", "hdf5",
+                                "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               # A shell's background job starts with SIGINT ignored, and a child
+                               # inherits that: give it the default, as a terminal would.
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    stats = out / "stats.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not stats.exists() or stats.stat().st_size < 100_000):
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, (stdout, stderr)
+    assert "interrupted" in stdout and "Ctrl-C" in stdout
+    run = load_run(out)
+    attrs = run["attrs"]
+    assert attrs["outcome"] == "interrupted" and 0 < attrs["steps"] < 1_000_000
+    # The last frame is the state at the last completed step.
+    assert run["times"][-1] == pytest.approx(attrs["time"], abs=0) and attrs["time"] == pytest.approx(attrs["steps"] * 1e-3)
+    assert len(run["times"]) in (attrs["steps"] // 100 + 1, attrs["steps"] // 100 + 2)
+    assert np.isfinite(run["positions"]).all()

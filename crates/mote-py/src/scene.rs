@@ -35,16 +35,48 @@ impl PyScene {
 }
 
 impl PyScene {
-    /// A Python scene of a scene read from a file, recorded by its text.
+    /// A Python scene of a scene read from a file, recorded (for pickling) by a handle on it
+    /// that pickles as the file's text.
     pub fn loaded(py: Python<'_>, scene: mote_core::Scene) -> PyResult<Self> {
-        let text = mote_core::scenefile::to_toml(&scene).map_err(|e| errors::scene_file(py, e))?;
         let ops = PyList::empty(py);
-        ops.append(("_toml", (text,), PyDict::new(py)))?;
+        let handle = Py::new(
+            py,
+            PyLoadedScene {
+                scene: scene.clone(),
+            },
+        )?;
+        ops.append(("_toml", (handle,), PyDict::new(py)))?;
         Ok(PyScene {
             inner: scene,
             ops: ops.unbind(),
         })
     }
+}
+
+/// A scene read from a file, as a scene's recorded call holds it: it shares the scene's
+/// arrays (no copy) and pickles as the text `Scene.to_toml` writes, so that a 1e6-particle
+/// scene keeps no text in memory until it is pickled.
+#[pyclass(name = "_LoadedScene", module = "mote._mote", frozen)]
+pub struct PyLoadedScene {
+    scene: mote_core::Scene,
+}
+
+#[pymethods]
+impl PyLoadedScene {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let text =
+            mote_core::scenefile::to_toml(&self.scene).map_err(|e| errors::scene_file(py, e))?;
+        let rebuild = py.import("mote._mote")?.getattr("_loaded_scene")?;
+        (rebuild, (text,)).into_pyobject(py)
+    }
+}
+
+/// The scene a file's text describes (unpickling a [`PyLoadedScene`]).
+#[pyfunction]
+pub fn _loaded_scene(py: Python<'_>, text: &str) -> PyResult<PyLoadedScene> {
+    let file = mote_core::scenefile::SceneFile::parse(text, "<pickle>", ".".as_ref())
+        .map_err(|e| errors::scene_file(py, e))?;
+    Ok(PyLoadedScene { scene: file.scene })
 }
 
 fn ids(py: Python<'_>, range: std::ops::Range<usize>) -> Bound<'_, PyArray1<i64>> {
@@ -465,19 +497,16 @@ impl PyScene {
         })
     }
 
-    /// Makes this empty scene the one a scene file's text describes (how a loaded scene
-    /// pickles: by the text `to_toml` writes, which needs no other file).
-    fn _toml(&mut self, py: Python<'_>, text: &str) -> PyResult<()> {
+    /// Makes this empty scene a scene read from a file (how a loaded scene is recorded).
+    fn _toml(&mut self, py: Python<'_>, loaded: &Bound<'_, PyLoadedScene>) -> PyResult<()> {
         errors::guard(py, "Scene._toml", || {
             if self.inner.particle_count() > 0 || !self.ops.bind(py).is_empty() {
                 return Err(convert::input(
                     "a scene file is read into an empty Scene".into(),
                 ));
             }
-            let file = mote_core::scenefile::SceneFile::parse(text, "<pickle>", ".".as_ref())
-                .map_err(|e| errors::scene_file(py, e))?;
-            self.inner = file.scene;
-            let args = (text,).into_pyobject(py)?;
+            self.inner = loaded.get().scene.clone();
+            let args = (loaded.clone(),).into_pyobject(py)?;
             self.record(py, "_toml", args, None)
         })
     }

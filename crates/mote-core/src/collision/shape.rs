@@ -495,14 +495,21 @@ fn spans_volume(points: &[Vec3]) -> bool {
     (d - a).dot(&normal).abs() > 1e-12 * scale
 }
 
-/// Whether every undirected edge is shared by exactly two triangles.
-fn is_closed(triangles: &[[usize; 3]]) -> bool {
+/// The triangles' edges as `(lower, higher)` vertex pairs, sorted, one per triangle side (an
+/// edge two triangles share is there twice).
+pub(crate) fn edges(triangles: &[[usize; 3]]) -> Vec<(usize, usize)> {
     let mut edges: Vec<(usize, usize)> = triangles
         .iter()
         .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
         .map(|(a, b)| (a.min(b), a.max(b)))
         .collect();
     edges.sort_unstable();
+    edges
+}
+
+/// Whether every undirected edge is shared by exactly two triangles.
+fn is_closed(triangles: &[[usize; 3]]) -> bool {
+    let edges = edges(triangles);
     let mut i = 0;
     while i < edges.len() {
         let mut j = i;

@@ -478,12 +478,7 @@ fn mesh(place: &Place, raw: RawMesh, base: &Path) -> Result<Body, SceneFileError
         .iter()
         .map(|v| particle(position + v * scale, mass, raw.velocity, raw.radius))
         .collect();
-    let mut edges: Vec<(usize, usize)> = triangles
-        .iter()
-        .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
-        .map(|(a, b)| (a.min(b), a.max(b)))
-        .collect();
-    edges.sort_unstable();
+    let mut edges = crate::collision::shape::edges(&triangles);
     edges.dedup();
     let k = raw.stiffness.0;
     let c = raw.damping.map_or(0.0, |d| d.0);
