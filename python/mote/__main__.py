@@ -7,7 +7,8 @@
   scene file with a progress bar, streaming the trajectory to disk (see ``mote.runs``);
   ``--render``, ``--vtk`` and ``--ply`` also draw and export it. Ctrl-C stops it cleanly
   and keeps what has run.
-- ``mote render RUN [--gif] [--mp4] [--frames 0 10 -1]``: pictures of a run (``mote.render``).
+- ``mote render RUN [--gif] [--mp4] [--html] [--frames 0 10 -1]``: pictures of a run
+  (``mote.render``), and an interactive HTML viewer (``mote.viewer``).
 - ``mote export RUN --vtk|--ply``: files for ParaView or Blender (``mote.export``).
 - ``mote report accuracy|stability``: the reports (``mote.report``).
 """
@@ -132,6 +133,7 @@ def main(argv: "Optional[List[str]]" = None) -> int:
     p.add_argument("--mp4", action="store_true", help="an MP4 animation (imageio-ffmpeg)")
     p.add_argument("--frames", type=int, nargs="+", help="recorded frames of the PNG (default: first, middle, last)")
     p.add_argument("--max-frames", type=int, default=120, help="most frames in the animation")
+    p.add_argument("--html", action="store_true", help="also an interactive viewer, viewer.html (plotly)")
     e = commands.add_parser("export", help="export a run for ParaView (VTK) or Blender (PLY)")
     e.add_argument("run", help="a run directory")
     e.add_argument("--vtk", action="store_true")
@@ -151,7 +153,12 @@ def main(argv: "Optional[List[str]]" = None) -> int:
         if args.command == "render":
             from .render import render
 
-            _written(render(args.run, frames=args.frames, gif=args.gif or not args.mp4, mp4=args.mp4, max_frames=args.max_frames))
+            files = render(args.run, frames=args.frames, gif=args.gif or not args.mp4, mp4=args.mp4, max_frames=args.max_frames)
+            if args.html:
+                from .viewer import write_html
+
+                files["html"] = write_html(args.run)
+            _written(files)
             return 0
         if args.command == "export":
             if not (args.vtk or args.ply):

@@ -302,3 +302,32 @@ def test_ctrl_c_stops_mote_run_and_keeps_what_ran(tmp_path):
     assert run["times"][-1] == pytest.approx(attrs["time"], abs=0) and attrs["time"] == pytest.approx(attrs["steps"] * 1e-3)
     assert len(run["times"]) in (attrs["steps"] // 100 + 1, attrs["steps"] // 100 + 2)
     assert np.isfinite(run["positions"]).all()
+
+
+def test_the_html_viewer_shows_the_particles_in_a_browser(tmp_path):
+    """The viewer, loaded in headless Chromium (WebGL by SwiftShader): the screenshot shows
+    the particles' colour, so the page is not blank and the 3D scene drew."""
+    import shutil
+    import subprocess
+
+    pytest.importorskip("plotly")
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no chromium (.ci/run installs Debian's)")
+    from PIL import Image
+
+    from mote.viewer import PARTICLE_COLOR
+
+    out = tmp_path / "o"
+    assert main(["run", str(write(tmp_path, CHAIN)), "--out", str(out), "--no-progress"]) == 0
+    assert main(["render", str(out), "--html"]) == 0
+    html = out / "viewer.html"
+    assert html.stat().st_size > 1_000_000  # plotly.js inlined: no network needed
+    shot = tmp_path / "shot.png"
+    subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+                    "--use-angle=swiftshader", "--window-size=900,700", "--virtual-time-budget=8000",
+                    f"--screenshot={shot}", html.as_uri()], check=True, capture_output=True, timeout=120)
+    pixels = np.asarray(Image.open(shot).convert("RGB"), dtype=int)
+    target = np.array([int(PARTICLE_COLOR[i:i + 2], 16) for i in (1, 3, 5)])
+    near = (np.abs(pixels - target).sum(axis=2) < 60).sum()
+    assert near > 50, f"{near} pixels of the particles' colour"
