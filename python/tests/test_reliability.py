@@ -300,3 +300,26 @@ def test_one_and_two_threads_give_the_same_bits_and_pickle():
     np.testing.assert_array_equal(again.positions, two.positions)
     with pytest.raises(mote.InputError, match="threads"):
         mote.Simulation(problems.cloth(3, 1e3), threads=0)
+
+
+def test_one_long_implicit_step_stops_on_ctrl_c_and_leaves_the_state():
+    # Backward Euler's first step on cloth-100 at k = 1e7 is a Newton solve of about 180
+    # iterations (benches/README.md: tens of seconds here). Ctrl-C 0.5 s into it stops the
+    # solve within an iteration (the check runs every 50 ms; an iteration takes 0.1 to 0.2 s
+    # here), not when the step ends: the step is not taken.
+    import time
+
+    sim = mote.Simulation(problems.cloth(100, 1e7), "backward_euler")
+    timer = _interrupt_after(0.5)
+    started = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        sim.step(1 / 60)
+    stopped = time.monotonic() - started
+    timer.join()
+    assert sim.step_count == 0 and sim.time == 0.0
+    np.testing.assert_array_equal(sim.positions, problems.cloth(100, 1e7).positions)
+    # Far below the solve's own duration: the 0.5 s wait, an iteration, the GIL.
+    assert stopped < 5.0, f"stopped after {stopped:.1f} s"
+    # The simulation goes on from there.
+    sim.step(1e-4)
+    assert sim.step_count == 1

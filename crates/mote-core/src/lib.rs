@@ -28,7 +28,8 @@
 //!                                            the block matrix (from a pair list), faer's
 //!                                            Cholesky and CG
 //! 2  state                                   t, x, v
-//! 1  error  stats                            typed errors; work counters
+//! 1  error  stats  interrupt                 typed errors; work counters; the caller's
+//!                                            check that stops a long step
 //! 0  math                                    Real, Vec3, Mat3
 //! ```
 
@@ -42,6 +43,7 @@ pub mod diagnostics;
 pub mod error;
 pub mod forces;
 pub mod integrate;
+pub mod interrupt;
 #[cfg(feature = "implicit")]
 pub(crate) mod linsolve;
 pub mod math;
@@ -77,10 +79,11 @@ pub use stats::StepStats;
 
 /// The floor of each module in the diagram of the crate docs.
 #[cfg(test)]
-const FLOORS: [(&str, u32); 18] = [
+const FLOORS: [(&str, u32); 19] = [
     ("math", 0),
     ("error", 1),
     ("stats", 1),
+    ("interrupt", 1),
     ("state", 2),
     ("forces", 3),
     ("collision", 3),

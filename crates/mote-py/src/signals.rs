@@ -40,3 +40,17 @@ pub fn interruptible<T: Send>(
         (result, interrupt)
     })
 }
+
+/// The engine's check for a long step (see `mote_core::interrupt`): every [`SIGNAL_INTERVAL`]
+/// it takes the GIL and says no if a signal raised (Ctrl-C), so that a Newton solve of many
+/// seconds stops within one iteration of being asked. Runs on the thread it is installed on.
+pub fn check() -> mote_core::interrupt::Check {
+    let mut last = std::time::Instant::now();
+    Box::new(move || {
+        if last.elapsed() < SIGNAL_INTERVAL {
+            return true;
+        }
+        last = std::time::Instant::now();
+        Python::attach(|py| py.check_signals().is_ok())
+    })
+}

@@ -403,6 +403,8 @@ impl PySimulation {
         loop {
             let sim = &mut *guard;
             let (chunk, result) = py.detach(|| {
+                // A single long step (a Newton solve) checks for Ctrl-C too.
+                let _check = mote_core::interrupt::Installed::new(signals::check());
                 let started = std::time::Instant::now();
                 let mut chunk = StepStats::default();
                 while done + chunk.steps < steps && started.elapsed() < SIGNAL_INTERVAL {
@@ -477,6 +479,7 @@ impl PySimulation {
         };
         let sim = &mut *guard;
         let (result, interrupt) = signals::interruptible(py, |keep_going| {
+            let _check = mote_core::interrupt::Installed::new(signals::check());
             errors::catch_panic(|| match &times {
                 None => sim.run_while(duration, dt, record_every, keep_going),
                 Some(times) => {

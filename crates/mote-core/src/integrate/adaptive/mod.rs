@@ -512,6 +512,9 @@ impl<S: Scheme> Driver<S> {
         self.scheme.start(scene, &self.cur, stats)?;
         let mut after_rejection = false;
         loop {
+            if !crate::interrupt::keep_going() {
+                return Err(StepError::Interrupted { steps: step - 1 });
+            }
             if *attempts == self.options.max_steps {
                 return Err(StepError::TooManyAdaptiveSteps {
                     step,

@@ -244,6 +244,11 @@ impl NewtonSolver {
         // itself (5.7 against 0.16 m/s), where stopping at once leaves the cloth in the air.
         let mut converged = r0 == 0.0;
         while !converged && (stats.newton_iterations as usize) < opts.max_iterations {
+            if !crate::interrupt::keep_going() {
+                return Err(StepError::Interrupted {
+                    steps: p.step.saturating_sub(1),
+                });
+            }
             stats.newton_iterations += 1;
             self.direction(p, &mut stats)?;
             self.newton_cg(p.scene, p.h, &mut stats);
