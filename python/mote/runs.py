@@ -151,8 +151,9 @@ def run_simulation(
 ) -> RunResult:
     """Steps ``sim`` for ``duration`` [s] at ``dt`` (for an adaptive integrator, the output
     interval; default ``duration / 100``), writing every ``record_every``-th step's frame to
-    ``out`` as it goes. Ctrl-C stops it at the end of the current step and keeps what has
-    run (``outcome = "interrupted"``); a step that fails ends it the same way with the
+    ``out`` as it goes. Ctrl-C stops it at once (a step in progress is abandoned, within a
+    Newton iteration for an implicit one) and keeps what has run up to the last completed
+    step (``outcome = "interrupted"``); a step that fails ends it the same way with the
     error's class as ``outcome``. The first frame is the state before the first step."""
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise _errors.InputError(f"duration: must be finite and > 0, got {duration!r}")
