@@ -358,6 +358,13 @@ fn a_bad_file_is_refused_at_its_line_and_key() {
     assert!(reason.contains("\"rk4\""), "{reason}");
     let (line, key, _) = refused("[integrator]\nname = \"rk4\"\nrtol = 1e-3\n");
     assert_eq!((line, key.as_str()), (3, "integrator.rtol"));
+    // Counts beyond a scene, or beyond memory: an error, not an abort.
+    let (_, key, reason) = refused("[[block]]\ncount = [1000000, 1000000, 1000000]\nspacing = 1\nmass = 1\n");
+    assert_eq!(key, "block[0].count");
+    assert!(reason.contains("more particles than a scene holds"), "{reason}");
+    let (_, key, reason) = refused("[[cloth]]\nn = 60000\nmass = 1\nstiffness = 1\n");
+    assert_eq!(key, "cloth[0].n");
+    assert!(reason.contains("memory"), "{reason}");
     // TOML syntax.
     let (line, key, _) = refused("[scene]\ngravity = [0, -9.8\n");
     assert_eq!((line, key.as_str()), (2, ""));

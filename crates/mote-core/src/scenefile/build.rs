@@ -12,6 +12,7 @@ use super::raw::{
 };
 use super::{OutputFormat, OutputSettings, RunSettings, SceneFile, SceneFileError, Source};
 use crate::collision::{Collider, Material, Shape};
+use crate::forces::spring::MAX_PARTICLES;
 use crate::integrate::{INTEGRATORS, IntegratorSpec, NewtonOptions};
 use crate::math::{Real, Vec3};
 use crate::scene::{Particle, Scene, Spring};
@@ -176,6 +177,34 @@ pub(super) fn file(
     })
 }
 
+/// `count` (none when it overflowed) if a body of that many particles and `springs_each`
+/// springs per particle can be had: at most a scene's particles, and memory for them (asked
+/// for, then given back, so that a huge count is an error naming `field`, not an abort).
+fn room(
+    place: &Place,
+    field: &str,
+    count: Option<usize>,
+    springs_each: usize,
+) -> Result<usize, SceneFileError> {
+    let count = count.filter(|&c| c <= MAX_PARTICLES).ok_or_else(|| {
+        place.error(
+            field,
+            format!("more particles than a scene holds ({MAX_PARTICLES})"),
+        )
+    })?;
+    let fits = Vec::<Particle>::new().try_reserve_exact(count).is_ok()
+        && Vec::<Spring>::new()
+            .try_reserve_exact(count.saturating_mul(springs_each))
+            .is_ok();
+    if !fits {
+        return Err(place.error(
+            field,
+            format!("{count} particles need more memory than can be had"),
+        ));
+    }
+    Ok(count)
+}
+
 /// The mass of each of `count` particles: `mass` each, or `total_mass` shared.
 fn each_mass(
     place: &Place,
@@ -322,7 +351,7 @@ fn cloth(place: &Place, raw: RawCloth) -> Result<Body, SceneFileError> {
             ));
         }
     };
-    let count = n1 * n2;
+    let count = room(place, "n", n1.checked_mul(n2), 6)?;
     let mass = each_mass(place, raw.mass, raw.total_mass, count)?;
     let origin = raw.origin.map_or(Vec3::zeros(), |o| o.0);
     let (h1, h2) = (s1 / (n1 - 1) as Real, s2 / (n2 - 1) as Real);
@@ -397,7 +426,7 @@ fn cloth(place: &Place, raw: RawCloth) -> Result<Body, SceneFileError> {
 }
 
 fn chain(place: &Place, raw: RawChain) -> Result<Body, SceneFileError> {
-    let count = raw.count.0;
+    let count = room(place, "count", Some(raw.count.0), 1)?;
     let mass = each_mass(place, raw.mass, raw.total_mass, count)?;
     let direction = raw.direction.map_or(-Vec3::y(), |d| d.0);
     let norm = direction.norm();
@@ -447,7 +476,12 @@ fn block(place: &Place, raw: RawBlock) -> Result<Body, SceneFileError> {
             ));
         }
     };
-    let count = nx * ny * nz;
+    let count = room(
+        place,
+        "count",
+        nx.checked_mul(ny).and_then(|c| c.checked_mul(nz)),
+        0,
+    )?;
     let mass = each_mass(place, raw.mass, raw.total_mass, count)?;
     let origin = raw.origin.map_or(Vec3::zeros(), |o| o.0);
     let mut particles = Vec::with_capacity(count);
