@@ -34,5 +34,6 @@ bench:
 # in tests/properties.rs and 30 call sequences in python/tests/test_properties.py).
 fuzz:
 	MOTE_FUZZ_CASES=100000 cargo test --release --test properties
+	MOTE_FUZZ_CASES=100000 cargo test --release --test scene_files damaged
 	$(PYTHON) -m pip install --quiet ".[test]"
 	cd python/tests && MOTE_FUZZ_CASES=100000 $(PYTHON) -m pytest -q test_properties.py

@@ -359,9 +359,13 @@ fn a_bad_file_is_refused_at_its_line_and_key() {
     let (line, key, _) = refused("[integrator]\nname = \"rk4\"\nrtol = 1e-3\n");
     assert_eq!((line, key.as_str()), (3, "integrator.rtol"));
     // Counts beyond a scene, or beyond memory: an error, not an abort.
-    let (_, key, reason) = refused("[[block]]\ncount = [1000000, 1000000, 1000000]\nspacing = 1\nmass = 1\n");
+    let (_, key, reason) =
+        refused("[[block]]\ncount = [1000000, 1000000, 1000000]\nspacing = 1\nmass = 1\n");
     assert_eq!(key, "block[0].count");
-    assert!(reason.contains("more particles than a scene holds"), "{reason}");
+    assert!(
+        reason.contains("more particles than a scene holds"),
+        "{reason}"
+    );
     let (_, key, reason) = refused("[[cloth]]\nn = 60000\nmass = 1\nstiffness = 1\n");
     assert_eq!(key, "cloth[0].n");
     assert!(reason.contains("memory"), "{reason}");
@@ -398,4 +402,30 @@ fn a_scene_with_a_user_force_cannot_be_written() {
         scenefile::to_toml(&scene),
         Err(SceneFileError::Unrepresentable { .. })
     ));
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(
+        std::env::var("MOTE_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(256)
+    ))]
+
+    /// A scene file with a few bytes changed (anywhere: keys, numbers, brackets) is read or
+    /// refused with an error, never a panic.
+    #[test]
+    fn a_damaged_file_is_read_or_refused_never_a_panic(
+        edits in proptest::collection::vec((0usize..100_000, 0u8..128), 1..4)
+    ) {
+        let text = std::fs::read_to_string(scenes_dir().join("bouncing_balls.toml")).unwrap();
+        let mut bytes = text.into_bytes();
+        for (at, byte) in edits {
+            let at = at % bytes.len();
+            bytes[at] = byte;
+        }
+        let text = String::from_utf8_lossy(&bytes);
+        if let Ok(file) = parse(&text) {
+            // Whatever it read is a scene the engine takes.
+            let mut sim = file.simulation();
+            let _ = sim.step(1e-3);
+        }
+    }
 }
