@@ -331,3 +331,39 @@ def test_the_html_viewer_shows_the_particles_in_a_browser(tmp_path):
     target = np.array([int(PARTICLE_COLOR[i:i + 2], 16) for i in (1, 3, 5)])
     near = (np.abs(pixels - target).sum(axis=2) < 60).sum()
     assert near > 50, f"{near} pixels of the particles' colour"
+
+
+def test_a_scene_pickles_by_its_data_and_with_forces_by_its_calls():
+    """A scene built in Python pickles by its data (no copies of the calls kept), own radii,
+    rest lengths and colliders included; one with a Python force replays its calls from the
+    force on, after the data before it."""
+    scene = mote.Scene(gravity=(0, -9.8, 0), drag=0.01, particle_radius=0.02)
+    scene.add_particles([[0, 1, 0], [0.1, 1, 0]], masses=[0.1, 0.2], radii=[0.05, 0.0], pinned=[True, False])
+    scene.add_particle([0.2, 1, 0], mass=0.3)  # no radius of its own: the scene's 0.02
+    scene.add_springs([[0, 1], [1, 2]], stiffness=[1e3, 2e3], damping=0.1, rest_lengths=[0.09, 0.11])
+    scene.add_collider(mote.HalfSpace((0, 1, 0), 0.5), material=mote.Material.restitution(0.5))
+    copy = pickle.loads(pickle.dumps(scene))
+    for name in ("positions", "velocities", "masses", "pinned"):
+        np.testing.assert_array_equal(getattr(copy, name), getattr(scene, name))
+    for key in ("pairs", "stiffness", "damping", "rest_length"):
+        np.testing.assert_array_equal(copy.springs[key], scene.springs[key])
+    assert copy.colliders == scene.colliders
+    # With a force added midway, and particles after it.
+    scene.add_force(_wind)
+    scene.add_particles([[0.3, 1, 0]], masses=0.1)
+    scene.add_springs([[2, 3]], stiffness=500.0)
+    copy = pickle.loads(pickle.dumps(scene))
+    assert (copy.particle_count, copy.spring_count, copy.force_count) == (4, 3, 1)
+    runs = []
+    for s in (scene, copy):
+        sim = mote.Simulation(s, "symplectic_euler")
+        sim.advance(1e-4, 3000)  # the chain swings down onto the ground at y = 0.5
+        runs.append(sim.positions)
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert runs[0][:, 1].min() >= 0.5 - 1e-9
+
+
+def _wind(x, v, t):
+    f = np.zeros_like(x)
+    f[:, 0] = 0.05
+    return f

@@ -457,6 +457,11 @@ impl Scene {
         self.default_radius
     }
 
+    /// Particle `i`'s own collision radius \[m\], if it has one ([`Particle::with_radius`]).
+    pub fn own_radius(&self, i: usize) -> Option<Real> {
+        self.own_radius.get(i).copied().flatten()
+    }
+
     /// The collision radius of particle `i` \[m\] (0: a point).
     pub fn radius(&self, i: usize) -> Real {
         self.own_radius

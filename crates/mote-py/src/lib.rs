@@ -44,7 +44,7 @@ fn _mote(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(shapes::_read_obj, m)?)?;
     m.add_function(wrap_pyfunction!(scene::_scene_from_ops, m)?)?;
     m.add_class::<scene::PyLoadedScene>()?;
-    m.add_function(wrap_pyfunction!(scene::_loaded_scene, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::_scene_data, m)?)?;
     m.add_function(wrap_pyfunction!(simulation::_simulation_from, m)?)?;
     m.add_function(wrap_pyfunction!(errors::_panic_in, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -14,10 +14,16 @@ use crate::force::PyForce;
 use crate::shapes::PyMaterial;
 
 /// A particle system under construction (see the `mote` package docs).
+///
+/// A scene pickles by its data ([`PyLoadedScene`]), not by copies of the calls that built
+/// it: no second copy of its particles and springs is kept. Only a scene with a Python force
+/// records its calls from that force on (the data before it as one handle), since a force
+/// pickles as its callables.
 #[pyclass(name = "Scene", module = "mote")]
 pub struct PyScene {
     pub inner: mote_core::Scene,
-    /// `(method, args, kwargs)` of every successful mutation, in order.
+    /// `(method, args, kwargs)` of the calls since (and including) the data before the first
+    /// Python force; empty while the scene has none.
     pub ops: Py<PyList>,
 }
 
@@ -29,33 +35,44 @@ impl PyScene {
         args: Bound<'_, PyTuple>,
         kwargs: Option<Bound<'_, PyDict>>,
     ) -> PyResult<()> {
+        let ops = self.ops.bind(py);
+        if ops.is_empty() && method != "add_force" {
+            return Ok(());
+        }
         let kwargs = kwargs.unwrap_or_else(|| PyDict::new(py));
-        self.ops.bind(py).append((method, args, kwargs))
+        ops.append((method, args, kwargs))
     }
-}
 
-impl PyScene {
-    /// A Python scene of a scene read from a file, recorded (for pickling) by a handle on it
-    /// that pickles as the file's text.
+    /// A Python scene of a scene made in Rust (read from a file).
     pub fn loaded(py: Python<'_>, scene: mote_core::Scene) -> PyResult<Self> {
-        let ops = PyList::empty(py);
+        Ok(PyScene {
+            inner: scene,
+            ops: PyList::empty(py).unbind(),
+        })
+    }
+
+    /// The calls that rebuild the scene: its data as one handle, then those recorded since
+    /// its first Python force.
+    pub fn pickle_ops<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let ops = self.ops.bind(py);
+        if !ops.is_empty() {
+            return PyList::new(py, ops.iter());
+        }
+        let list = PyList::empty(py);
         let handle = Py::new(
             py,
             PyLoadedScene {
-                scene: scene.clone(),
+                scene: self.inner.clone(),
             },
         )?;
-        ops.append(("_toml", (handle,), PyDict::new(py)))?;
-        Ok(PyScene {
-            inner: scene,
-            ops: ops.unbind(),
-        })
+        list.append(("_toml", (handle,), PyDict::new(py)))?;
+        Ok(list)
     }
 }
 
-/// A scene read from a file, as a scene's recorded call holds it: it shares the scene's
-/// arrays (no copy) and pickles as the text `Scene.to_toml` writes, so that a 1e6-particle
-/// scene keeps no text in memory until it is pickled.
+/// A scene's data (no user forces), as a pickled scene holds it: it shares the scene's arrays
+/// (no copy) and pickles as arrays: particles, springs, settings, and the colliders as their
+/// scene-file tables.
 #[pyclass(name = "_LoadedScene", module = "mote._mote", frozen)]
 pub struct PyLoadedScene {
     scene: mote_core::Scene,
@@ -64,23 +81,108 @@ pub struct PyLoadedScene {
 #[pymethods]
 impl PyLoadedScene {
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let s = &self.scene;
+        let n = s.particle_count();
+        let state = s.initial_state();
+        let d = PyDict::new(py);
+        d.set_item("gravity", convert::vector_to_numpy(py, &s.gravity()))?;
+        d.set_item("drag", s.drag())?;
+        d.set_item("particle_radius", s.particle_radius())?;
+        d.set_item("positions", vectors_to_numpy(py, state.positions())?)?;
+        d.set_item("velocities", vectors_to_numpy(py, state.velocities())?)?;
+        d.set_item("masses", PyArray1::from_slice(py, s.masses()))?;
+        let pinned: Vec<bool> = (0..n).map(|i| s.is_pinned(i)).collect();
+        d.set_item("pinned", PyArray1::from_vec(py, pinned))?;
+        let radii: Vec<Real> = (0..n)
+            .map(|i| s.own_radius(i).unwrap_or(Real::NAN))
+            .collect();
+        d.set_item("radii", PyArray1::from_vec(py, radii))?;
+        let count = s.spring_count();
+        let (mut pairs, mut k, mut c, mut l) = (
+            Vec::with_capacity(2 * count),
+            Vec::with_capacity(count),
+            Vec::with_capacity(count),
+            Vec::with_capacity(count),
+        );
+        for spring in s.springs() {
+            pairs.extend([spring.a as u64, spring.b as u64]);
+            k.push(spring.stiffness);
+            c.push(spring.damping);
+            l.push(spring.rest_length.unwrap_or(Real::NAN));
+        }
+        d.set_item("pairs", PyArray1::from_vec(py, pairs))?;
+        d.set_item("stiffness", PyArray1::from_vec(py, k))?;
+        d.set_item("damping", PyArray1::from_vec(py, c))?;
+        d.set_item("rest_length", PyArray1::from_vec(py, l))?;
+        let mut colliders = mote_core::Scene::new();
+        colliders
+            .add_colliders(s.colliders().iter().cloned())
+            .map_err(|e| errors::scene(py, e))?;
         let text =
-            mote_core::scenefile::to_toml(&self.scene).map_err(|e| errors::scene_file(py, e))?;
-        let rebuild = py.import("mote._mote")?.getattr("_loaded_scene")?;
-        (rebuild, (text,)).into_pyobject(py)
+            mote_core::scenefile::to_toml(&colliders).map_err(|e| errors::scene_file(py, e))?;
+        d.set_item("colliders", text)?;
+        let rebuild = py.import("mote._mote")?.getattr("_scene_data")?;
+        (rebuild, (d,)).into_pyobject(py)
     }
-}
-
-/// The scene a file's text describes (unpickling a [`PyLoadedScene`]).
-#[pyfunction]
-pub fn _loaded_scene(py: Python<'_>, text: &str) -> PyResult<PyLoadedScene> {
-    let file = mote_core::scenefile::SceneFile::parse(text, "<pickle>", ".".as_ref())
-        .map_err(|e| errors::scene_file(py, e))?;
-    Ok(PyLoadedScene { scene: file.scene })
 }
 
 fn ids(py: Python<'_>, range: std::ops::Range<usize>) -> Bound<'_, PyArray1<i64>> {
     PyArray1::from_vec(py, (range.start as i64..range.end as i64).collect())
+}
+
+/// The scene a pickled [`PyLoadedScene`] holds.
+#[pyfunction]
+pub fn _scene_data(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<PyLoadedScene> {
+    let item = |name: &str| -> PyResult<Bound<'_, PyAny>> {
+        d.get_item(name)?
+            .ok_or_else(|| convert::input(format!("scene data: {name} missing")))
+    };
+    let floats = |name: &str| -> PyResult<Vec<Real>> { Ok(convert::floats(&item(name)?, name)?.0) };
+    let mut scene = mote_core::Scene::new();
+    let fail = |e| errors::scene(py, e);
+    scene
+        .set_gravity(convert::vector(&item("gravity")?, "gravity")?)
+        .map_err(fail)?;
+    scene.set_drag(item("drag")?.extract()?).map_err(fail)?;
+    scene
+        .set_particle_radius(item("particle_radius")?.extract()?)
+        .map_err(fail)?;
+    let x = convert::vectors(&item("positions")?, "positions")?;
+    let v = convert::vectors(&item("velocities")?, "velocities")?;
+    let m = floats("masses")?;
+    let pinned: Vec<bool> = item("pinned")?.extract()?;
+    let radii = floats("radii")?;
+    scene
+        .add_particles((0..x.len()).map(|i| {
+            let p = Particle::new(x[i]).with_velocity(v[i]).with_mass(m[i]);
+            let p = if pinned[i] { p.pinned() } else { p };
+            if radii[i].is_nan() {
+                p
+            } else {
+                p.with_radius(radii[i])
+            }
+        }))
+        .map_err(fail)?;
+    let pairs: Vec<u64> = item("pairs")?.extract()?;
+    let (k, c, l) = (
+        floats("stiffness")?,
+        floats("damping")?,
+        floats("rest_length")?,
+    );
+    scene
+        .add_springs((0..k.len()).map(|i| {
+            Spring::new(pairs[2 * i] as usize, pairs[2 * i + 1] as usize, k[i])
+                .with_damping(c[i])
+                .with_rest_length(l[i])
+        }))
+        .map_err(fail)?;
+    let text: String = item("colliders")?.extract()?;
+    let colliders = mote_core::scenefile::SceneFile::parse(&text, "<pickle>", ".".as_ref())
+        .map_err(|e| errors::scene_file(py, e))?;
+    scene
+        .add_colliders(colliders.scene.colliders().iter().cloned())
+        .map_err(fail)?;
+    Ok(PyLoadedScene { scene })
 }
 
 #[pymethods]
@@ -535,6 +637,12 @@ impl PyScene {
                     ));
                 }
             }
+            if self.ops.bind(py).is_empty() {
+                // From the first Python force on the calls are recorded, after the data so far.
+                for op in self.pickle_ops(py)?.iter() {
+                    self.ops.bind(py).append(op)?;
+                }
+            }
             let index = self
                 .inner
                 .add_force(PyForce {
@@ -683,8 +791,7 @@ impl PyScene {
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let rebuild = py.import("mote._mote")?.getattr("_scene_from_ops")?;
-        let ops = PyList::new(py, self.ops.bind(py).iter())?;
-        (rebuild, (ops,)).into_pyobject(py)
+        (rebuild, (self.pickle_ops(py)?,)).into_pyobject(py)
     }
 }
 

@@ -357,7 +357,7 @@ impl PySimulation {
             };
             let (spec, object) = integrators::resolve(integrator)?;
             let scene = scene.borrow();
-            let ops = PyList::new(py, scene.ops.bind(py).iter())?.unbind();
+            let ops = scene.pickle_ops(py)?.unbind();
             let inner = scene.inner.clone();
             // Preparing an implicit method builds its sparsity pattern and symbolic factorisation.
             let mut sim = py.detach(|| Simulation::with_boxed(inner, spec.build()));
