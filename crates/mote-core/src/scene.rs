@@ -563,7 +563,10 @@ impl Scene {
     /// that a sweep over the particles in order meets each particle's springs together and
     /// finishes its force before moving on (see `integrate::sweep`). [`Scene::springs`] still
     /// lists them as added. Also gives back the memory the scene's growth reserved.
-    pub(crate) fn order_springs(&mut self) {
+    ///
+    /// A [`crate::Simulation`] does this to its own copy of the scene; a scene kept beside
+    /// its simulations (Python's) does it first, so that they share one array of springs.
+    pub fn order_springs(&mut self) {
         let sorted = |links: &[Link]| {
             links
                 .windows(2)

@@ -356,6 +356,11 @@ impl PySimulation {
                 }
             };
             let (spec, object) = integrators::resolve(integrator)?;
+            // The simulation stores the springs sorted; sorting the scene's own first lets
+            // the two share them (a cloth-1000 built from Python: 192 MB less).
+            if let Ok(mut scene) = scene.try_borrow_mut() {
+                scene.inner.order_springs();
+            }
             let scene = scene.borrow();
             let ops = scene.pickle_ops(py)?.unbind();
             let inner = scene.inner.clone();
