@@ -367,3 +367,17 @@ def _wind(x, v, t):
     f = np.zeros_like(x)
     f[:, 0] = 0.05
     return f
+
+
+def test_damaged_scene_data_is_refused_not_a_crash():
+    scene = mote.Scene.from_toml(SCENES / "bouncing_balls.toml")
+    _, (ops,) = scene.__reduce__()
+    handle = ops[0][1][0]
+    rebuild, (data,) = handle.__reduce__()
+    assert rebuild(dict(data)).__reduce__()[1][0]["masses"].shape == data["masses"].shape
+    for name, value in (("masses", data["masses"][:3]), ("pairs", np.zeros(3, dtype=np.uint64)),
+                        ("positions", np.zeros((2, 2))), ("colliders", "[[collider]]\nshape = 3\n")):
+        with pytest.raises(mote.MoteError):
+            rebuild({**data, name: value})
+    with pytest.raises(mote.InputError, match="missing"):
+        rebuild({k: v for k, v in data.items() if k != "drag"})

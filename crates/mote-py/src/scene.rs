@@ -133,6 +133,10 @@ fn ids(py: Python<'_>, range: std::ops::Range<usize>) -> Bound<'_, PyArray1<i64>
 /// The scene a pickled [`PyLoadedScene`] holds.
 #[pyfunction]
 pub fn _scene_data(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<PyLoadedScene> {
+    errors::guard(py, "Scene (unpickling)", || scene_data(py, d))
+}
+
+fn scene_data(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<PyLoadedScene> {
     let item = |name: &str| -> PyResult<Bound<'_, PyAny>> {
         d.get_item(name)?
             .ok_or_else(|| convert::input(format!("scene data: {name} missing")))
@@ -152,6 +156,29 @@ pub fn _scene_data(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<PyLoadedSc
     let m = floats("masses")?;
     let pinned: Vec<bool> = item("pinned")?.extract()?;
     let radii = floats("radii")?;
+    let pairs: Vec<u64> = item("pairs")?.extract()?;
+    let (k, c, l) = (
+        floats("stiffness")?,
+        floats("damping")?,
+        floats("rest_length")?,
+    );
+    // Pickles are ours, but a damaged one is an error, not an index out of bounds.
+    let (n, springs) = (x.len(), k.len());
+    let per_particle = [v.len(), m.len(), pinned.len(), radii.len()];
+    if per_particle.iter().any(|&len| len != n)
+        || c.len() != springs
+        || l.len() != springs
+        || pairs.len() != 2 * springs
+    {
+        return Err(convert::input(format!(
+            "scene data: the arrays do not fit: {n} positions against {per_particle:?} \
+             velocities, masses, pins and radii; {springs} stiffnesses against {} dampings, \
+             {} rest lengths and {} endpoints",
+            c.len(),
+            l.len(),
+            pairs.len()
+        )));
+    }
     scene
         .add_particles((0..x.len()).map(|i| {
             let p = Particle::new(x[i]).with_velocity(v[i]).with_mass(m[i]);
@@ -163,12 +190,6 @@ pub fn _scene_data(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<PyLoadedSc
             }
         }))
         .map_err(fail)?;
-    let pairs: Vec<u64> = item("pairs")?.extract()?;
-    let (k, c, l) = (
-        floats("stiffness")?,
-        floats("damping")?,
-        floats("rest_length")?,
-    );
     scene
         .add_springs((0..k.len()).map(|i| {
             Spring::new(pairs[2 * i] as usize, pairs[2 * i + 1] as usize, k[i])
