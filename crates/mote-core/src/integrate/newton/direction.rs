@@ -78,6 +78,20 @@ impl NewtonSolver {
         first.unwrap_or(0)
     }
 
+    /// Assembles the projected matrix at the tensions the current lengths give, kept in
+    /// `predicted` (the next iteration predicts anew: the iteration's own tensions stay as
+    /// they are if it goes on).
+    fn assemble_at_lengths(&mut self, p: &StepProblem<'_>, stats: &mut StepStats) {
+        for (t, link) in self.predicted.iter_mut().zip(p.scene.links()) {
+            *t = spring::tension(link, (self.y[link.a()] - self.y[link.b()]).norm());
+        }
+        let started = Instant::now();
+        let (y, exact, jacobian) = (&self.y, &self.predicted, &self.jacobian);
+        assemble(&mut self.blocks, p.scene, y, exact, jacobian, p.h, true);
+        stats.jacobian_assemblies += 1;
+        stats.assembly_time += started.elapsed();
+    }
+
     /// The position error the current iterate leaves \[m\]: `dt |dw|_inf` for the correction
     /// `dw` of the projected system at the tensions the lengths give (see
     /// [`StepStats::error_estimate`]); infinite if that matrix is not positive definite (only
@@ -92,16 +106,7 @@ impl NewtonSolver {
             self.user_jacobian(p)?;
         }
         self.set_gradient(p);
-        // The tensions the lengths give, in `predicted` (the next iteration predicts anew):
-        // the iteration's own tensions stay as they are if it goes on.
-        for (t, link) in self.predicted.iter_mut().zip(p.scene.links()) {
-            *t = spring::tension(link, (self.y[link.a()] - self.y[link.b()]).norm());
-        }
-        let started = Instant::now();
-        let (y, exact, jacobian) = (&self.y, &self.predicted, &self.jacobian);
-        assemble(&mut self.blocks, p.scene, y, exact, jacobian, p.h, true);
-        stats.jacobian_assemblies += 1;
-        stats.assembly_time += started.elapsed();
+        self.assemble_at_lengths(p, stats);
         self.rhs.copy_from_slice(&self.gradient);
         if !self.solve_linear(true, stats) {
             return Ok(Real::INFINITY);
@@ -133,14 +138,7 @@ impl NewtonSolver {
         // solution, or the last iteration's): the filter needs no fresher matrix.
         let reuse = self.factored && self.cholesky.is_some();
         if !reuse {
-            for (t, link) in self.predicted.iter_mut().zip(p.scene.links()) {
-                *t = spring::tension(link, (self.y[link.a()] - self.y[link.b()]).norm());
-            }
-            let started = Instant::now();
-            let (y, exact, jacobian) = (&self.y, &self.predicted, &self.jacobian);
-            assemble(&mut self.blocks, p.scene, y, exact, jacobian, p.h, true);
-            stats.jacobian_assemblies += 1;
-            stats.assembly_time += started.elapsed();
+            self.assemble_at_lengths(p, stats);
         }
         // `-df/dx ex` into the scratch `w_trial`.
         let stiff = &mut self.w_trial;
