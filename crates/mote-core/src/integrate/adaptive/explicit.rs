@@ -22,6 +22,13 @@ pub(crate) struct Erk {
     kv: Vec<Vec<Vec3>>,
     /// A stage's positions (its velocities go straight into `kx`).
     xs: Vec<Vec3>,
+    /// Whether each particle stays where it is in the last attempt (pinned and at rest):
+    /// every stage of its is zero, so its sums are skipped (`x + 0` is what they give it, bit
+    /// for bit). The anchor of a one-particle oscillator is half of its particles: skipping
+    /// it saves 6 to 10 percent of a Dop853 run there (`benches/README.md`).
+    still: Vec<bool>,
+    /// The same particles' indices, in increasing order.
+    still_list: Vec<usize>,
     /// The derivative at the current state is in stage 0.
     start: bool,
     /// The derivative at the last attempt's solution is in stage `stages`.
@@ -43,6 +50,8 @@ impl Erk {
             kx: Vec::new(),
             kv: Vec::new(),
             xs: Vec::new(),
+            still: Vec::new(),
+            still_list: Vec::new(),
             start: false,
             end: false,
             dense: false,
@@ -68,14 +77,19 @@ impl Erk {
         let (kx, kx_stage) = self.kx.split_at_mut(s);
         let (kv, kv_stage) = self.kv.split_at_mut(s);
         let vs = &mut kx_stage[0];
-        for i in 0..x.len() {
-            let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
-            for j in (0..s).filter(|&j| a[j] != 0.0) {
-                dx += kx[j][i] * a[j];
-                dv += kv[j][i] * a[j];
+        for (moving, still) in runs(&self.still_list, x.len()) {
+            for i in moving {
+                let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
+                for j in (0..s).filter(|&j| a[j] != 0.0) {
+                    dx += kx[j][i] * a[j];
+                    dv += kv[j][i] * a[j];
+                }
+                self.xs[i] = x[i] + dx * h;
+                vs[i] = v[i] + dv * h;
             }
-            self.xs[i] = x[i] + dx * h;
-            vs[i] = v[i] + dv * h;
+            if let Some(i) = still {
+                (self.xs[i], vs[i]) = (x[i] + Vec3::zeros(), v[i] + Vec3::zeros());
+            }
         }
         let time = cur.time() + t.c[s] * h;
         accelerations(
@@ -131,6 +145,8 @@ impl Scheme for Erk {
         self.kx = vec![vec![Vec3::zeros(); n]; stages];
         self.kv = vec![vec![Vec3::zeros(); n]; stages];
         self.xs = vec![Vec3::zeros(); n];
+        self.still = vec![false; n];
+        self.still_list = Vec::with_capacity(n);
     }
 
     fn forget(&mut self) {
@@ -176,20 +192,33 @@ impl Scheme for Erk {
         let t = self.tableau;
         self.h = h;
         (self.end, self.dense) = (false, false);
+        let (x, v) = (cur.positions(), cur.velocities());
+        let w = scene.inverse_masses();
+        self.still_list.clear();
+        for (i, ((still, &wi), vi)) in self.still.iter_mut().zip(w).zip(v).enumerate() {
+            *still = wi == 0.0 && *vi == Vec3::zeros();
+            if *still {
+                self.still_list.push(i);
+            }
+        }
         for s in 1..t.stages {
             self.stage(scene, cur, s, stats)?;
         }
-        let (x, v) = (cur.positions(), cur.velocities());
         {
             let (xo, vo) = next.parts_mut();
-            for i in 0..x.len() {
-                let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
-                for j in (0..t.stages).filter(|&j| t.b[j] != 0.0) {
-                    dx += self.kx[j][i] * t.b[j];
-                    dv += self.kv[j][i] * t.b[j];
+            for (moving, still) in runs(&self.still_list, x.len()) {
+                for i in moving {
+                    let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
+                    for j in (0..t.stages).filter(|&j| t.b[j] != 0.0) {
+                        dx += self.kx[j][i] * t.b[j];
+                        dv += self.kv[j][i] * t.b[j];
+                    }
+                    xo[i] = x[i] + dx * h;
+                    vo[i] = v[i] + dv * h;
                 }
-                xo[i] = x[i] + dx * h;
-                vo[i] = v[i] + dv * h;
+                if let Some(i) = still {
+                    (xo[i], vo[i]) = (x[i] + Vec3::zeros(), v[i] + Vec3::zeros());
+                }
             }
         }
         next.set_time(cur.time() + h);
@@ -199,7 +228,6 @@ impl Scheme for Erk {
             self.end_derivative(scene, next, stats)?;
         }
         let last = if uses_end { t.stages + 1 } else { t.stages };
-        let w = scene.inverse_masses();
         let (xo, vo) = (next.positions(), next.velocities());
         let (mut high, mut low, mut n) = (0.0, 0.0, 0usize);
         for i in (0..x.len()).filter(|&i| w[i] > 0.0) {
@@ -270,6 +298,12 @@ impl Scheme for Erk {
 
     fn at(&self, cur: &State, i: usize, s: Real) -> (Vec3, Vec3) {
         let t = self.tableau;
+        if self.still[i] {
+            return (
+                cur.positions()[i] + Vec3::zeros(),
+                cur.velocities()[i] + Vec3::zeros(),
+            );
+        }
         let mut w = [0.0; MAX_STAGES];
         (t.weights)(s, &mut w);
         let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
@@ -282,6 +316,20 @@ impl Scheme for Erk {
             cur.velocities()[i] + dv * self.h,
         )
     }
+}
+
+/// The runs of `0..n` between the sorted indices `still`, each with the still index that
+/// ends it (none after the last).
+fn runs(
+    still: &[usize],
+    n: usize,
+) -> impl Iterator<Item = (std::ops::Range<usize>, Option<usize>)> {
+    let ends = still.iter().map(|&i| Some(i)).chain(std::iter::once(None));
+    ends.scan(0, move |from, end| {
+        let run = *from..end.unwrap_or(n);
+        *from = run.end + 1;
+        Some((run, end))
+    })
 }
 
 /// The [`Integrator`] impl of an adaptive method holding a [`Driver`] in `driver`.
