@@ -38,6 +38,9 @@ SWEEP = [2**k for k in range(13)]  # 1 ... 4096
 QUICK_SWEEP = [16, 32, 64, 128]
 #: A run slower than this [s] ends the sweep of its integrator (the next would take 2x).
 BUDGET = 1.5
+#: Rounds of the interleaved re-timing of the cheapest fixed-step and adaptive runs (each
+#: round times both, in alternating order; see ``_duel``), and the longest run it re-times [s].
+DUEL_ROUNDS, QUICK_DUEL_ROUNDS, DUEL_MAX_WALL = 7, 2, 0.5
 #: Errors between these bounds are on the asymptotic range used to fit the order.
 ORDER_RANGE = (1e-11, 0.1)
 
@@ -100,6 +103,7 @@ def _accuracy_series(task: "tuple[str, str, bool, int]") -> List[Dict[str, Any]]
             run = problem.measure(integrator, setting, repeats=times)
             run["rtol"] = None
         run["integrator"] = integrator
+        run["per_sample"] = None if integrator in ADAPTIVE else setting
         runs.append(run)
         wall = run["wall"]
         if run["failure"] is None:
@@ -142,10 +146,15 @@ def accuracy(
     def best(p: str, t: float, adaptive: Optional[bool] = None) -> Optional[Dict[str, Any]]:
         pool = [r for r in runs if r["problem"] == p and (adaptive is None or (r["integrator"] in ADAPTIVE) == adaptive)]
         return _name(cheapest(pool, t))
+    rounds = QUICK_DUEL_ROUNDS if quick else DUEL_ROUNDS
+    def against(p: str, t: float) -> Dict[str, Any]:
+        pool = [r for r in runs if r["problem"] == p]
+        fixed = cheapest([r for r in pool if r["integrator"] not in ADAPTIVE], t)
+        adaptive = cheapest([r for r in pool if r["integrator"] in ADAPTIVE], t)
+        return _speedup(_name(fixed), _name(adaptive), _duel(p, fixed, adaptive, rounds, repeats))
     result = {"runs": runs, "orders": orders, "references": references,
               "cheapest": {p: {str(t): best(p, t) for t in (1e-3, 1e-6)} for p in problems},
-              "adaptive_against_fixed": {
-                  p: {str(t): _speedup(best(p, t, False), best(p, t, True)) for t in (1e-3, 1e-6)} for p in problems},
+              "adaptive_against_fixed": {p: {str(t): against(p, t) for t in (1e-3, 1e-6)} for p in problems},
               "smallest_error": {
                   p: {i: min((r["max_error"] for r in runs if r["problem"] == p and r["integrator"] == i
                               and r["failure"] is None), default=None) for i in integrators}
@@ -164,13 +173,45 @@ def _name(run: Optional[Dict[str, Any]]) -> Optional[Dict[str, Any]]:
             "max_error": run["max_error"]}
 
 
-def _speedup(fixed: Optional[Dict[str, Any]], adaptive: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+def _speedup(fixed: Optional[Dict[str, Any]], adaptive: Optional[Dict[str, Any]],
+             duel: Optional[Dict[str, float]] = None) -> Dict[str, Any]:
     """The cheapest fixed-step and adaptive runs to one accuracy, and the ratio of their
-    times (how many times faster the adaptive one is; None where either never got there)."""
-    ratio = None
+    times (how many times faster the adaptive one is; None where either never got there):
+    from their interleaved re-timing ``duel`` where there is one, else from the sweep."""
+    ratio = sweep_ratio = None
     if fixed is not None and adaptive is not None and adaptive["wall"] > 0:
-        ratio = fixed["wall"] / adaptive["wall"]
-    return {"fixed": fixed, "adaptive": adaptive, "speedup": ratio}
+        ratio = sweep_ratio = fixed["wall"] / adaptive["wall"]
+    if duel is not None:
+        ratio = duel["fixed"] / duel["adaptive"]
+    return {"fixed": fixed, "adaptive": adaptive, "speedup": ratio, "sweep_speedup": sweep_ratio, "duel": duel}
+
+
+def _remeasure(problem: "_mote.Problem", run: Dict[str, Any], repeats: int) -> float:
+    """The wall time [s] of ``run`` (a sweep's run) measured again, fastest of ``repeats``."""
+    integrator = run["integrator"]
+    if integrator in ADAPTIVE:
+        setting = run["rtol"]
+        method = getattr(_mote, _CLASSES[integrator])(rtol=setting, atol=1e-3 * setting * problem.length)
+        return problem.measure(method, 1, repeats=repeats)["wall"]
+    return problem.measure(integrator, run["per_sample"], repeats=repeats)["wall"]
+
+
+def _duel(name: str, fixed: Optional[Dict[str, Any]], adaptive: Optional[Dict[str, Any]],
+          rounds: int, repeats: int) -> Optional[Dict[str, float]]:
+    """The cheapest fixed-step and adaptive runs timed again in alternation, ``rounds``
+    times each (fixed first in even rounds, adaptive first in odd ones), the fastest of
+    each: the sweeps time one integrator after another, and on a shared machine a slow
+    spell of seconds then falls on one side of the ratio. None where either is missing or
+    took longer than ``DUEL_MAX_WALL`` (a long run averages such spells out itself)."""
+    if fixed is None or adaptive is None or max(fixed["wall"], adaptive["wall"]) > DUEL_MAX_WALL:
+        return None
+    problem = _mote.Problem(name)
+    best = {"fixed": math.inf, "adaptive": math.inf}
+    for k in range(rounds):
+        order = [("fixed", fixed), ("adaptive", adaptive)]
+        for side, run in order if k % 2 == 0 else order[::-1]:
+            best[side] = min(best[side], _remeasure(problem, run, repeats))
+    return {"fixed": best["fixed"], "adaptive": best["adaptive"], "rounds": rounds}
 
 
 def _setting(run: Dict[str, Any]) -> str:
@@ -214,14 +255,18 @@ def _accuracy_markdown(result: Dict[str, Any], problems: Sequence[str], integrat
     for p in problems:
         lines.append(f"| {p} | " + " | ".join(_fmt(result["orders"][p][i], ".2f") for i in fixed) + " |")
     lines += ["", "## Adaptive against fixed steps: the cheapest run of each kind to a largest error", "",
-              "| problem | error | cheapest fixed step | cheapest adaptive | adaptive faster by |",
-              "|---|---|---|---|---|"]
+              "The two runs (times from the sweep) are timed again in alternation; \"faster by\" is the ratio "
+              "of those times (the fastest of each), or of the sweep's where a run took over "
+              f"{DUEL_MAX_WALL:g} s; \"in the sweep\" is the sweep's ratio.", "",
+              "| problem | error | cheapest fixed step | cheapest adaptive | adaptive faster by | in the sweep |",
+              "|---|---|---|---|---|---|"]
     for p in problems:
         for t in ("0.001", "1e-06"):
             c = result["adaptive_against_fixed"][p][t]
             cell = lambda r: "none" if r is None else f"{LABELS.get(r['integrator'], r['integrator'])} ({_setting(r)}, {r['wall'] * 1e3:.3g} ms)"
+            ratio = lambda x: "-" if x is None else format(x, ".2f") + "x"  # noqa: E731
             lines.append(f"| {p} | {float(t):.0e} | {cell(c['fixed'])} | {cell(c['adaptive'])} | "
-                         f"{'-' if c['speedup'] is None else format(c['speedup'], '.2f') + 'x'} |")
+                         f"{ratio(c['speedup'])} | {ratio(c['sweep_speedup'])} |")
     lines += ["", "## Smallest largest error reached", "",
               "| problem | " + " | ".join(LABELS.get(i, i) for i in integrators) + " |",
               "|---|" + "---|" * len(integrators)]

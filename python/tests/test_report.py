@@ -25,6 +25,20 @@ def test_accuracy_orders_on_the_harmonic_oscillator(accuracy):
         assert measured is not None and abs(measured - order) < 0.2, f"{integrator}: {measured}"
 
 
+def test_the_adaptive_ratio_comes_from_interleaved_times(accuracy):
+    # The harmonic problem reaches 1e-3 with a fixed step and with an adaptive method in the
+    # quick sweep: both are timed again, alternately, and the ratio is of those times.
+    _, result = accuracy
+    cell = result["adaptive_against_fixed"]["harmonic"]["0.001"]
+    duel = cell["duel"]
+    assert duel is not None and duel["rounds"] == report.QUICK_DUEL_ROUNDS
+    assert duel["fixed"] > 0 and duel["adaptive"] > 0
+    assert cell["speedup"] == duel["fixed"] / duel["adaptive"]
+    assert cell["sweep_speedup"] == cell["fixed"]["wall"] / cell["adaptive"]["wall"]
+    # A cell where one kind never got there has no ratio and no re-timing.
+    assert report._duel("harmonic", None, cell["adaptive"], 2, 1) is None
+
+
 def test_accuracy_files_and_failures(accuracy):
     out, result = accuracy
     for name in ["accuracy.csv", "accuracy.json", "accuracy.md", "accuracy_harmonic.png"]:
