@@ -22,13 +22,12 @@ pub(crate) struct Erk {
     kv: Vec<Vec<Vec3>>,
     /// A stage's positions (its velocities go straight into `kx`).
     xs: Vec<Vec3>,
-    /// Whether each particle stays where it is in the last attempt (pinned and at rest):
-    /// every stage of its is zero, so its sums are skipped (`x + 0` is what they give it, bit
-    /// for bit). The anchor of a one-particle oscillator is half of its particles: skipping
-    /// it saves 6 to 10 percent of a Dop853 run there (`benches/README.md`).
-    still: Vec<bool>,
-    /// The same particles' indices, in increasing order.
-    still_list: Vec<usize>,
+    /// The particles that stay where they are in the last attempt (pinned and at rest), in
+    /// increasing order: every stage of theirs is zero, so their sums are skipped (`x + 0` is
+    /// what they give, bit for bit). The anchor of a one-particle oscillator is half of its
+    /// particles: skipping it saves 6 to 10 percent of a Dop853 run there
+    /// (`benches/README.md`).
+    still: Vec<usize>,
     /// The derivative at the current state is in stage 0.
     start: bool,
     /// The derivative at the last attempt's solution is in stage `stages`.
@@ -51,7 +50,6 @@ impl Erk {
             kv: Vec::new(),
             xs: Vec::new(),
             still: Vec::new(),
-            still_list: Vec::new(),
             start: false,
             end: false,
             dense: false,
@@ -77,7 +75,7 @@ impl Erk {
         let (kx, kx_stage) = self.kx.split_at_mut(s);
         let (kv, kv_stage) = self.kv.split_at_mut(s);
         let vs = &mut kx_stage[0];
-        for (moving, still) in runs(&self.still_list, x.len()) {
+        for (moving, still) in runs(&self.still, x.len()) {
             for i in moving {
                 let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
                 for j in (0..s).filter(|&j| a[j] != 0.0) {
@@ -145,8 +143,7 @@ impl Scheme for Erk {
         self.kx = vec![vec![Vec3::zeros(); n]; stages];
         self.kv = vec![vec![Vec3::zeros(); n]; stages];
         self.xs = vec![Vec3::zeros(); n];
-        self.still = vec![false; n];
-        self.still_list = Vec::with_capacity(n);
+        self.still = Vec::with_capacity(n);
     }
 
     fn forget(&mut self) {
@@ -194,19 +191,15 @@ impl Scheme for Erk {
         (self.end, self.dense) = (false, false);
         let (x, v) = (cur.positions(), cur.velocities());
         let w = scene.inverse_masses();
-        self.still_list.clear();
-        for (i, ((still, &wi), vi)) in self.still.iter_mut().zip(w).zip(v).enumerate() {
-            *still = wi == 0.0 && *vi == Vec3::zeros();
-            if *still {
-                self.still_list.push(i);
-            }
-        }
+        self.still.clear();
+        let still = (0..x.len()).filter(|&i| w[i] == 0.0 && v[i] == Vec3::zeros());
+        self.still.extend(still);
         for s in 1..t.stages {
             self.stage(scene, cur, s, stats)?;
         }
         {
             let (xo, vo) = next.parts_mut();
-            for (moving, still) in runs(&self.still_list, x.len()) {
+            for (moving, still) in runs(&self.still, x.len()) {
                 for i in moving {
                     let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
                     for j in (0..t.stages).filter(|&j| t.b[j] != 0.0) {
@@ -298,7 +291,7 @@ impl Scheme for Erk {
 
     fn at(&self, cur: &State, i: usize, s: Real) -> (Vec3, Vec3) {
         let t = self.tableau;
-        if self.still[i] {
+        if self.still.binary_search(&i).is_ok() {
             return (
                 cur.positions()[i] + Vec3::zeros(),
                 cur.velocities()[i] + Vec3::zeros(),
