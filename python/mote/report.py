@@ -85,6 +85,12 @@ def cheapest(runs: Sequence[Dict[str, Any]], target: float) -> Optional[Dict[str
     return min(good, key=lambda r: r["wall"]) if good else None
 
 
+def _adaptive(integrator: str, rtol: float, problem: "_mote.Problem") -> Any:
+    """The adaptive method ``integrator`` of the sweep at ``rtol`` (atol 1e-3 of it times the
+    problem's length)."""
+    return getattr(_mote, _CLASSES[integrator])(rtol=rtol, atol=1e-3 * rtol * problem.length)
+
+
 def _accuracy_series(task: "tuple[str, str, bool, int]") -> List[Dict[str, Any]]:
     """One problem and one integrator over its sweep of steps (or tolerances), cut short
     once its runs take longer than ``BUDGET`` (see there)."""
@@ -96,8 +102,7 @@ def _accuracy_series(task: "tuple[str, str, bool, int]") -> List[Dict[str, Any]]
     for setting in settings:
         times = 0 if wall > 1.0 else (1 if quick else repeats)
         if integrator in ADAPTIVE:
-            method = getattr(_mote, _CLASSES[integrator])(rtol=setting, atol=1e-3 * setting * problem.length)
-            run = problem.measure(method, 1, repeats=times)
+            run = problem.measure(_adaptive(integrator, setting, problem), 1, repeats=times)
             run["rtol"] = setting
         else:
             run = problem.measure(integrator, setting, repeats=times)
@@ -145,15 +150,13 @@ def accuracy(
     }
     def best(p: str, t: float, adaptive: Optional[bool] = None) -> Optional[Dict[str, Any]]:
         pool = [r for r in runs if r["problem"] == p and (adaptive is None or (r["integrator"] in ADAPTIVE) == adaptive)]
-        return _name(cheapest(pool, t))
+        return cheapest(pool, t)
     rounds = QUICK_DUEL_ROUNDS if quick else DUEL_ROUNDS
     def against(p: str, t: float) -> Dict[str, Any]:
-        pool = [r for r in runs if r["problem"] == p]
-        fixed = cheapest([r for r in pool if r["integrator"] not in ADAPTIVE], t)
-        adaptive = cheapest([r for r in pool if r["integrator"] in ADAPTIVE], t)
+        fixed, adaptive = best(p, t, False), best(p, t, True)
         return _speedup(_name(fixed), _name(adaptive), _duel(p, fixed, adaptive, rounds, repeats))
     result = {"runs": runs, "orders": orders, "references": references,
-              "cheapest": {p: {str(t): best(p, t) for t in (1e-3, 1e-6)} for p in problems},
+              "cheapest": {p: {str(t): _name(best(p, t)) for t in (1e-3, 1e-6)} for p in problems},
               "adaptive_against_fixed": {p: {str(t): against(p, t) for t in (1e-3, 1e-6)} for p in problems},
               "smallest_error": {
                   p: {i: min((r["max_error"] for r in runs if r["problem"] == p and r["integrator"] == i
@@ -190,9 +193,7 @@ def _remeasure(problem: "_mote.Problem", run: Dict[str, Any], repeats: int) -> f
     """The wall time [s] of ``run`` (a sweep's run) measured again, fastest of ``repeats``."""
     integrator = run["integrator"]
     if integrator in ADAPTIVE:
-        setting = run["rtol"]
-        method = getattr(_mote, _CLASSES[integrator])(rtol=setting, atol=1e-3 * setting * problem.length)
-        return problem.measure(method, 1, repeats=repeats)["wall"]
+        return problem.measure(_adaptive(integrator, run["rtol"], problem), 1, repeats=repeats)["wall"]
     return problem.measure(integrator, run["per_sample"], repeats=repeats)["wall"]
 
 

@@ -75,20 +75,8 @@ impl Erk {
         let (kx, kx_stage) = self.kx.split_at_mut(s);
         let (kv, kv_stage) = self.kv.split_at_mut(s);
         let vs = &mut kx_stage[0];
-        for (moving, still) in runs(&self.still, x.len()) {
-            for i in moving {
-                let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
-                for j in (0..s).filter(|&j| a[j] != 0.0) {
-                    dx += kx[j][i] * a[j];
-                    dv += kv[j][i] * a[j];
-                }
-                self.xs[i] = x[i] + dx * h;
-                vs[i] = v[i] + dv * h;
-            }
-            if let Some(i) = still {
-                (self.xs[i], vs[i]) = (x[i] + Vec3::zeros(), v[i] + Vec3::zeros());
-            }
-        }
+        let stages = (&kx[..], &kv[..], &a[..s]);
+        combine(stages, (x, v), h, &self.still, (&mut self.xs, vs));
         let time = cur.time() + t.c[s] * h;
         accelerations(
             scene,
@@ -198,21 +186,8 @@ impl Scheme for Erk {
             self.stage(scene, cur, s, stats)?;
         }
         {
-            let (xo, vo) = next.parts_mut();
-            for (moving, still) in runs(&self.still, x.len()) {
-                for i in moving {
-                    let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
-                    for j in (0..t.stages).filter(|&j| t.b[j] != 0.0) {
-                        dx += self.kx[j][i] * t.b[j];
-                        dv += self.kv[j][i] * t.b[j];
-                    }
-                    xo[i] = x[i] + dx * h;
-                    vo[i] = v[i] + dv * h;
-                }
-                if let Some(i) = still {
-                    (xo[i], vo[i]) = (x[i] + Vec3::zeros(), v[i] + Vec3::zeros());
-                }
-            }
+            let stages = (&self.kx[..], &self.kv[..], &t.b[..t.stages]);
+            combine(stages, (x, v), h, &self.still, next.parts_mut());
         }
         next.set_time(cur.time() + h);
         // Tsit5's estimate weighs the derivative at the solution (first same as last).
@@ -311,18 +286,32 @@ impl Scheme for Erk {
     }
 }
 
-/// The runs of `0..n` between the sorted indices `still`, each with the still index that
-/// ends it (none after the last).
-fn runs(
+/// `(x, v) + h sum_j c_j (kx_j, kv_j)` over the stages `(kx, kv, c)` (the zero `c_j` left
+/// out, the others in order) into `out`, for every particle; the sorted `still` ones, whose
+/// stages are all zero, take `(x, v) + 0` without the sums (the same bits).
+fn combine(
+    (kx, kv, c): (&[Vec<Vec3>], &[Vec<Vec3>], &[Real]),
+    (x, v): (&[Vec3], &[Vec3]),
+    h: Real,
     still: &[usize],
-    n: usize,
-) -> impl Iterator<Item = (std::ops::Range<usize>, Option<usize>)> {
-    let ends = still.iter().map(|&i| Some(i)).chain(std::iter::once(None));
-    ends.scan(0, move |from, end| {
-        let run = *from..end.unwrap_or(n);
-        *from = run.end + 1;
-        Some((run, end))
-    })
+    (xo, vo): (&mut [Vec3], &mut [Vec3]),
+) {
+    let mut from = 0;
+    for end in still.iter().copied().chain(std::iter::once(x.len())) {
+        for i in from..end {
+            let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
+            for j in (0..c.len()).filter(|&j| c[j] != 0.0) {
+                dx += kx[j][i] * c[j];
+                dv += kv[j][i] * c[j];
+            }
+            xo[i] = x[i] + dx * h;
+            vo[i] = v[i] + dv * h;
+        }
+        if end < x.len() {
+            (xo[end], vo[end]) = (x[end] + Vec3::zeros(), v[end] + Vec3::zeros());
+        }
+        from = end + 1;
+    }
 }
 
 /// The [`Integrator`] impl of an adaptive method holding a [`Driver`] in `driver`.
