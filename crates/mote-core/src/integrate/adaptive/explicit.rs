@@ -6,22 +6,32 @@ use crate::scene::Scene;
 use crate::state::State;
 use crate::stats::StepStats;
 
-use super::tableau::{DOP853, MAX_STAGES, TSIT5, Tableau};
+use super::tableau::{DOP853, MAX_STAGES, TSIT5, Tableau, Terms};
 use super::{
     AdaptiveOptions, ControllerState, Driver, Pi, Scheme, Tolerance, accelerations, error_squares,
 };
 use crate::integrate::Integrator;
 
-/// An explicit Runge–Kutta pair on `y = (x, v)`, `y' = (v, f(x, v)/m)`: stage `k` holds
-/// the stage velocity `kx[k]` and acceleration `kv[k]` of every particle.
+/// One stage's slope of one particle: its `k_x` (a velocity) and `k_v` (an acceleration),
+/// the six components in a row.
+type Slope = [Real; 6];
+
+/// An explicit Runge–Kutta pair on `y = (x, v)`, `y' = (v, f(x, v)/m)`.
+///
+/// The slopes are stored particle by particle, `k[i * S + j]` for particle `i` and stage
+/// `j` of `S = dense_stages`: the sums over the stages (each stage's state, the solution,
+/// the error estimate, the dense output), which are most of the arithmetic besides the
+/// force evaluations, then read one contiguous run per particle.
 #[derive(Debug, Clone)]
 pub(crate) struct Erk {
     tableau: &'static Tableau,
     pi: Pi,
-    kx: Vec<Vec<Vec3>>,
-    kv: Vec<Vec<Vec3>>,
-    /// A stage's positions (its velocities go straight into `kx`).
+    k: Vec<Slope>,
+    /// A stage's positions and velocities (its `k_x`), and the accelerations at them (its
+    /// `k_v`), contiguous for the force evaluation.
     xs: Vec<Vec3>,
+    vs: Vec<Vec3>,
+    acc: Vec<Vec3>,
     /// The particles that stay where they are in the last attempt (pinned and at rest), in
     /// increasing order: every stage of theirs is zero, so their sums are skipped (`x + 0` is
     /// what they give, bit for bit). The anchor of a one-particle oscillator is half of its
@@ -46,9 +56,10 @@ impl Erk {
         Erk {
             tableau,
             pi,
-            kx: Vec::new(),
-            kv: Vec::new(),
+            k: Vec::new(),
             xs: Vec::new(),
+            vs: Vec::new(),
+            acc: Vec::new(),
             still: Vec::new(),
             start: false,
             end: false,
@@ -56,6 +67,27 @@ impl Erk {
             first_same_as_last: false,
             h: 0.0,
         }
+    }
+
+    /// The stages of particle `i`.
+    #[inline]
+    fn slopes(&self, i: usize) -> &[Slope] {
+        let stages = self.tableau.dense_stages;
+        &self.k[i * stages..(i + 1) * stages]
+    }
+
+    /// The derivative at `(t, x, v)` into stage `s`: one force evaluation.
+    fn derivative(
+        &mut self,
+        scene: &Scene,
+        (t, x, v): (Real, &[Vec3], &[Vec3]),
+        s: usize,
+        step: u64,
+        stats: &mut StepStats,
+    ) -> Result<(), StepError> {
+        accelerations(scene, (t, x, v), &mut self.acc, step, stats)?;
+        store(&mut self.k, self.tableau.dense_stages, s, (v, &self.acc));
+        Ok(())
     }
 
     /// Evaluates stage `s` of the step `h` from `cur`: its state from the stages before,
@@ -68,23 +100,25 @@ impl Erk {
         stats: &mut StepStats,
     ) -> Result<(), StepError> {
         let t = self.tableau;
-        let h = self.h;
         let (x, v) = (cur.positions(), cur.velocities());
-        let a = &t.a[s];
-        // The stage velocity goes straight into its slot (it is the stage's `k_x`).
-        let (kx, kx_stage) = self.kx.split_at_mut(s);
-        let (kv, kv_stage) = self.kv.split_at_mut(s);
-        let vs = &mut kx_stage[0];
-        let stages = (&kx[..], &kv[..], &a[..s]);
-        combine(stages, (x, v), h, &self.still, (&mut self.xs, vs));
-        let time = cur.time() + t.c[s] * h;
+        let (k, stages) = (&self.k[..], t.dense_stages);
+        combine(
+            (k, stages, &t.sums.a[s]),
+            (x, v),
+            self.h,
+            &self.still,
+            (&mut self.xs, &mut self.vs),
+        );
+        let time = cur.time() + t.c[s] * self.h;
         accelerations(
             scene,
-            (time, &self.xs, vs),
-            &mut kv_stage[0],
+            (time, &self.xs, &self.vs),
+            &mut self.acc,
             cur.step() + 1,
             stats,
-        )
+        )?;
+        store(&mut self.k, stages, s, (&self.vs, &self.acc));
+        Ok(())
     }
 
     /// The derivative at the last attempt's solution `next`, into stage `stages`.
@@ -95,16 +129,9 @@ impl Erk {
         stats: &mut StepStats,
     ) -> Result<(), StepError> {
         if !self.end {
-            let stages = self.tableau.stages;
             let (x, v) = (next.positions(), next.velocities());
-            self.kx[stages].copy_from_slice(v);
-            accelerations(
-                scene,
-                (next.time(), x, v),
-                &mut self.kv[stages],
-                next.step() + 1,
-                stats,
-            )?;
+            let (s, step) = (self.tableau.stages, next.step() + 1);
+            self.derivative(scene, (next.time(), x, v), s, step, stats)?;
             self.end = true;
         }
         Ok(())
@@ -127,10 +154,10 @@ impl Scheme for Erk {
 
     fn prepare(&mut self, scene: &Scene) {
         let n = scene.particle_count();
-        let stages = self.tableau.dense_stages;
-        self.kx = vec![vec![Vec3::zeros(); n]; stages];
-        self.kv = vec![vec![Vec3::zeros(); n]; stages];
+        self.k = vec![[0.0; 6]; n * self.tableau.dense_stages];
         self.xs = vec![Vec3::zeros(); n];
+        self.vs = vec![Vec3::zeros(); n];
+        self.acc = vec![Vec3::zeros(); n];
         self.still = Vec::with_capacity(n);
     }
 
@@ -145,21 +172,15 @@ impl Scheme for Erk {
         stats: &mut StepStats,
     ) -> Result<(), StepError> {
         if std::mem::take(&mut self.first_same_as_last) {
-            let stages = self.tableau.stages;
-            self.kx.swap(0, stages);
-            self.kv.swap(0, stages);
+            let (last, stages) = (self.tableau.stages, self.tableau.dense_stages);
+            for k in self.k.chunks_exact_mut(stages) {
+                k[0] = k[last];
+            }
             (self.end, self.dense) = (false, false);
         }
         if !self.start {
             let (x, v) = (cur.positions(), cur.velocities());
-            self.kx[0].copy_from_slice(v);
-            accelerations(
-                scene,
-                (cur.time(), x, v),
-                &mut self.kv[0],
-                cur.step() + 1,
-                stats,
-            )?;
+            self.derivative(scene, (cur.time(), x, v), 0, cur.step() + 1, stats)?;
             self.start = true;
         }
         Ok(())
@@ -185,31 +206,25 @@ impl Scheme for Erk {
         for s in 1..t.stages {
             self.stage(scene, cur, s, stats)?;
         }
-        {
-            let stages = (&self.kx[..], &self.kv[..], &t.b[..t.stages]);
-            combine(stages, (x, v), h, &self.still, next.parts_mut());
-        }
+        let stages = (&self.k[..], t.dense_stages, &t.sums.b);
+        combine(stages, (x, v), h, &self.still, next.parts_mut());
         next.set_time(cur.time() + h);
         // Tsit5's estimate weighs the derivative at the solution (first same as last).
-        let uses_end = t.e[t.stages] != 0.0;
-        if uses_end {
+        if t.e[t.stages] != 0.0 {
             self.end_derivative(scene, next, stats)?;
         }
-        let last = if uses_end { t.stages + 1 } else { t.stages };
         let (xo, vo) = (next.positions(), next.velocities());
         let (mut high, mut low, mut n) = (0.0, 0.0, 0usize);
         for i in (0..x.len()).filter(|&i| w[i] > 0.0) {
-            let combine = |e: &[Real; MAX_STAGES]| {
-                let (mut ex, mut ev) = (Vec3::zeros(), Vec3::zeros());
-                for j in (0..last).filter(|&j| e[j] != 0.0) {
-                    ex += self.kx[j][i] * e[j];
-                    ev += self.kv[j][i] * e[j];
-                }
+            let k = self.slopes(i);
+            let squares = |e: &Terms| {
+                let d = sum(k, e);
+                let (ex, ev) = (Vec3::new(d[0], d[1], d[2]), Vec3::new(d[3], d[4], d[5]));
                 error_squares(tolerance, (&x[i], &v[i]), (&xo[i], &vo[i]), (&ex, &ev))
             };
-            high += combine(&t.e);
-            if let Some(e3) = &t.e_low {
-                low += combine(e3);
+            high += squares(&t.sums.e);
+            if let Some(e3) = &t.sums.e_low {
+                low += squares(e3);
             }
             n += 6;
         }
@@ -274,23 +289,45 @@ impl Scheme for Erk {
         }
         let mut w = [0.0; MAX_STAGES];
         (t.weights)(s, &mut w);
-        let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
-        for ((kx, kv), wj) in self.kx.iter().zip(&self.kv).zip(&w[..t.dense_stages]) {
-            dx += kx[i] * *wj;
-            dv += kv[i] * *wj;
+        let mut d = [0.0; 6];
+        for (k, wj) in self.slopes(i).iter().zip(&w) {
+            for (d, k) in d.iter_mut().zip(k) {
+                *d += k * wj;
+            }
         }
         (
-            cur.positions()[i] + dx * self.h,
-            cur.velocities()[i] + dv * self.h,
+            cur.positions()[i] + Vec3::new(d[0], d[1], d[2]) * self.h,
+            cur.velocities()[i] + Vec3::new(d[3], d[4], d[5]) * self.h,
         )
     }
 }
 
-/// `(x, v) + h sum_j c_j (kx_j, kv_j)` over the stages `(kx, kv, c)` (the zero `c_j` left
-/// out, the others in order) into `out`, for every particle; the sorted `still` ones, whose
-/// stages are all zero, take `(x, v) + 0` without the sums (the same bits).
+/// Stores the velocities `v` and accelerations `a` of every particle as stage `s` of the
+/// slopes `k` (`stages` per particle).
+fn store(k: &mut [Slope], stages: usize, s: usize, (v, a): (&[Vec3], &[Vec3])) {
+    for ((k, v), a) in k.chunks_exact_mut(stages).zip(v).zip(a) {
+        k[s] = [v.x, v.y, v.z, a.x, a.y, a.z];
+    }
+}
+
+/// `sum_j c_j k_j` over the terms `(j, c_j)` of one particle's stages `k`.
+#[inline]
+fn sum(k: &[Slope], terms: &Terms) -> Slope {
+    let mut d = [0.0; 6];
+    for (j, c) in terms.iter() {
+        for (d, k) in d.iter_mut().zip(&k[j]) {
+            *d += k * c;
+        }
+    }
+    d
+}
+
+/// `(x, v) + h sum_j c_j k_j` over the terms `(j, c_j)` (the nonzero weights, in stage
+/// order) of the slopes `k` (`stages` per particle) into `out`, for every particle; the
+/// sorted `still` ones, whose stages are all zero, take `(x, v) + 0` without the sums (the
+/// same bits).
 fn combine(
-    (kx, kv, c): (&[Vec<Vec3>], &[Vec<Vec3>], &[Real]),
+    (k, stages, terms): (&[Slope], usize, &Terms),
     (x, v): (&[Vec3], &[Vec3]),
     h: Real,
     still: &[usize],
@@ -299,13 +336,9 @@ fn combine(
     let mut from = 0;
     for end in still.iter().copied().chain(std::iter::once(x.len())) {
         for i in from..end {
-            let (mut dx, mut dv) = (Vec3::zeros(), Vec3::zeros());
-            for j in (0..c.len()).filter(|&j| c[j] != 0.0) {
-                dx += kx[j][i] * c[j];
-                dv += kv[j][i] * c[j];
-            }
-            xo[i] = x[i] + dx * h;
-            vo[i] = v[i] + dv * h;
+            let d = sum(&k[i * stages..(i + 1) * stages], terms);
+            xo[i] = x[i] + Vec3::new(d[0], d[1], d[2]) * h;
+            vo[i] = v[i] + Vec3::new(d[3], d[4], d[5]) * h;
         }
         if end < x.len() {
             (xo[end], vo[end]) = (x[end] + Vec3::zeros(), v[end] + Vec3::zeros());

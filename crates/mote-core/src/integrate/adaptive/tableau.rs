@@ -44,6 +44,94 @@ pub(super) struct Tableau {
     /// The dense output's weights at fraction `s` of the step: `y(s) = y + h sum w_i(s) k_i`
     /// over `dense_stages` stages.
     pub weights: fn(Real, &mut [Real; MAX_STAGES]),
+    /// The rows above with their zero weights left out (derived by [`Tableau::with_sums`]).
+    pub sums: Sums,
+}
+
+/// The nonzero weights of one sum over the stages, in stage order: what a stage's state,
+/// the solution and the error estimate loop over (zero weights are skipped, not added).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Terms {
+    len: usize,
+    stage: [usize; MAX_STAGES],
+    weight: [Real; MAX_STAGES],
+}
+
+impl Terms {
+    const NONE: Terms = Terms {
+        len: 0,
+        stage: [0; MAX_STAGES],
+        weight: [0.0; MAX_STAGES],
+    };
+
+    /// The nonzero entries of `row[..len]`.
+    const fn of(row: &[Real; MAX_STAGES], len: usize) -> Terms {
+        let mut terms = Terms::NONE;
+        let mut j = 0;
+        while j < len {
+            if row[j] != 0.0 {
+                terms.stage[terms.len] = j;
+                terms.weight[terms.len] = row[j];
+                terms.len += 1;
+            }
+            j += 1;
+        }
+        terms
+    }
+
+    /// `(stage, weight)` of each nonzero weight, in stage order.
+    #[inline]
+    pub fn iter(&self) -> impl Iterator<Item = (usize, Real)> + '_ {
+        let n = self.len;
+        self.stage[..n]
+            .iter()
+            .copied()
+            .zip(self.weight[..n].iter().copied())
+    }
+}
+
+/// A tableau's sums as [`Terms`].
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Sums {
+    /// Stage `s`'s state, over the stages before it.
+    pub a: [Terms; MAX_STAGES],
+    /// The solution, over the `stages` stages.
+    pub b: Terms,
+    /// The error estimates, over the stages and the derivative at the solution where their
+    /// weight on it is nonzero.
+    pub e: Terms,
+    pub e_low: Option<Terms>,
+}
+
+impl Sums {
+    const NONE: Sums = Sums {
+        a: [Terms::NONE; MAX_STAGES],
+        b: Terms::NONE,
+        e: Terms::NONE,
+        e_low: None,
+    };
+}
+
+impl Tableau {
+    /// The tableau with its [`Sums`] derived from its rows.
+    const fn with_sums(mut self) -> Tableau {
+        let mut s = 0;
+        while s < self.dense_stages {
+            self.sums.a[s] = Terms::of(&self.a[s], s);
+            s += 1;
+        }
+        self.sums.b = Terms::of(&self.b, self.stages);
+        let last = if self.e[self.stages] != 0.0 {
+            self.stages + 1
+        } else {
+            self.stages
+        };
+        self.sums.e = Terms::of(&self.e, last);
+        if let Some(e_low) = &self.e_low {
+            self.sums.e_low = Some(Terms::of(e_low, last));
+        }
+        self
+    }
 }
 
 /// Tsitouras 5(4): seven stages, the seventh the derivative at the solution (FSAL).
@@ -90,7 +178,9 @@ pub(super) static TSIT5: Tableau = Tableau {
     ]),
     e_low: None,
     weights: tsit5_weights,
-};
+    sums: Sums::NONE,
+}
+.with_sums();
 
 const TSIT5_B: [Real; 6] = [
     0.096_460_766_818_065_23,
@@ -156,7 +246,9 @@ pub(super) static DOP853: Tableau = Tableau {
     e: dop853_e5(),
     e_low: Some(dop853_e3()),
     weights: dop853_weights,
-};
+    sums: Sums::NONE,
+}
+.with_sums();
 
 const DOP853_C: [Real; MAX_STAGES] = [
     0.0,
@@ -502,6 +594,28 @@ mod tests {
             assert!(e.abs() < 1e-14, "{}: sum e = {e}", t.name);
             if let Some(e3) = t.e_low {
                 assert!(e3.iter().sum::<Real>().abs() < 1e-14);
+            }
+            // The sums keep every nonzero weight, in order, and only those.
+            let rows = (0..t.dense_stages).map(|s| (&t.sums.a[s], &t.a[s][..s]));
+            let last = if t.e[t.stages] != 0.0 {
+                t.stages + 1
+            } else {
+                t.stages
+            };
+            let mut sums: Vec<(&Terms, &[Real])> = rows.collect();
+            sums.push((&t.sums.b, &t.b[..t.stages]));
+            sums.push((&t.sums.e, &t.e[..last]));
+            if let (Some(terms), Some(e3)) = (&t.sums.e_low, &t.e_low) {
+                sums.push((terms, &e3[..last]));
+            }
+            for (terms, row) in sums {
+                let nonzero: Vec<(usize, Real)> = row
+                    .iter()
+                    .copied()
+                    .enumerate()
+                    .filter(|(_, w)| *w != 0.0)
+                    .collect();
+                assert_eq!(terms.iter().collect::<Vec<_>>(), nonzero, "{}", t.name);
             }
             // The dense output starts at the step's start and ends at its solution.
             let mut w = [0.0; MAX_STAGES];
