@@ -21,6 +21,7 @@ import csv
 import json
 import math
 import os
+import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -134,6 +135,41 @@ def _whole_steps(duration: float, dt: float) -> int:
     return steps
 
 
+class _Interrupt:
+    """Ctrl-C during a run, noticed even where Python swallows its ``KeyboardInterrupt``.
+
+    Python raises the interrupt in whatever code runs when the signal arrives; in a finaliser
+    or a weakref callback it is printed and dropped, and the run would go on to its end. While
+    this context is active, SIGINT also sets a flag that :meth:`check` turns into the
+    ``KeyboardInterrupt`` between steps. (Outside the main thread signals cannot be handled
+    and the default behaviour stays.)
+    """
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._previous: Any = None
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        """Raises ``KeyboardInterrupt`` if Ctrl-C came since the context was entered."""
+        if self.seen:
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> "_Interrupt":
+        try:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        except ValueError:  # not the main thread
+            self._previous = None
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
 def run_simulation(
     sim: Simulation,
     out: Union[str, os.PathLike],
@@ -190,7 +226,8 @@ def run_simulation(
 
         bar = tqdm(total=steps, unit="step", dynamic_ncols=True, leave=True)
     done = 0
-    with open(stats_path, "w", newline="") as stats_file:
+    interrupt = _Interrupt()
+    with interrupt, open(stats_path, "w", newline="") as stats_file:
         stats_csv: Optional[Any] = None
         first_step = sim.step_count
         last_recorded = sim.time
@@ -198,6 +235,7 @@ def run_simulation(
             writer.append(sim.time, sim.positions, sim.velocities, _energy(sim))
             frames = 1
             for i in range(steps):
+                interrupt.check()
                 t0 = time.perf_counter()
                 stats = sim.step(dt)
                 wall = time.perf_counter() - t0

@@ -4,6 +4,7 @@ divergence), and the exports hold the same numbers."""
 
 import json
 import pickle
+import signal
 import struct
 from pathlib import Path
 
@@ -271,10 +272,30 @@ def test_every_example_scene_runs_a_little(tmp_path):
         assert result.finished, (path.name, result.message)
 
 
+# The dropped KeyboardInterrupt is reported as an unraisable exception: that is the case tested.
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_ctrl_c_that_python_drops_still_stops_the_run():
+    """Python raises Ctrl-C's KeyboardInterrupt in whatever code runs when it arrives; in a
+    weakref callback (a collected object's finaliser) it is printed and dropped. The run loop
+    must still stop at its next step."""
+    import weakref
+
+    from mote.runs import _Interrupt
+
+    class Thing:
+        pass
+
+    with _Interrupt() as interrupt:
+        thing = Thing()
+        weakref.finalize(thing, interrupt._handle, signal.SIGINT, None)
+        del thing  # the handler runs in the finaliser: its KeyboardInterrupt is dropped
+        with pytest.raises(KeyboardInterrupt):
+            interrupt.check()
+
+
 def test_ctrl_c_stops_mote_run_and_keeps_what_ran(tmp_path):
     """A real SIGINT to a running `mote run`: it ends with code 130 at a completed step, and
     its trajectory (streamed HDF5) holds the frames up to there, readable."""
-    import signal
     import subprocess
     import sys
     import time
