@@ -236,6 +236,7 @@ impl Scheme for Esdirk {
         // No Lund stabilisation for a stiff method; the ratios of Hairer's RADAU5.
         Pi {
             beta: 0.0,
+            shift: 0.0,
             shrink: 0.2,
             grow: 5.0,
         }

@@ -461,6 +461,7 @@ erk_method!(
 /// Hairer's DOPRI5 constants: Lund stabilisation 0.04, ratios 0.2 to 10.
 const TSIT5_PI: Pi = Pi {
     beta: 0.04,
+    shift: 0.75 * 0.04,
     shrink: 0.2,
     grow: 10.0,
 };
@@ -489,9 +490,14 @@ erk_method!(
     "Dormand-Prince 8(5,3)"
 );
 
-/// Hairer's DOP853 constants: no Lund stabilisation, ratios 1/3 to 6.
+/// Hairer's DOP853 constants, ratios 1/3 to 6, with its Lund stabilisation switched on at the
+/// largest value its code recommends (0.04; the code's default is 0, a plain I controller).
+/// On the accuracy problems this takes 6 to 24 percent fewer force evaluations to a largest
+/// error of 1e-6 (8 percent on cloth-8, whose steps its stability limits), the step sequence
+/// no longer oscillating between rejections and small errors (`benches/README.md`).
 const DOP853_PI: Pi = Pi {
-    beta: 0.0,
+    beta: 0.04,
+    shift: 0.2 * 0.04,
     shrink: 1.0 / 3.0,
     grow: 6.0,
 };

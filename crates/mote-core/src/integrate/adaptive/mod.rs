@@ -175,6 +175,9 @@ pub struct ControllerState {
 pub(crate) struct Pi {
     /// Exponent weight of the previous error (Lund stabilisation).
     pub beta: Real,
+    /// What comes off the current error's exponent `1/(q + 1)` (for an estimate of order
+    /// `q`) with it: `0.75 beta` in Hairer's DOPRI5, `0.2 beta` in his DOP853.
+    pub shift: Real,
     /// Smallest and largest ratio of a step to the one before.
     pub shrink: Real,
     pub grow: Real,
@@ -209,7 +212,7 @@ impl Controller {
     /// The step after an accepted step `h` of error `err`; not larger than `h` right after a
     /// rejection.
     fn accepted(&mut self, err: Real, h: Real, after_rejection: bool) -> Real {
-        let fac11 = err.powf(self.exponent - 0.75 * self.pi.beta);
+        let fac11 = err.powf(self.exponent - self.pi.shift);
         let fac = if self.pi.beta == 0.0 {
             fac11
         } else {
@@ -223,7 +226,7 @@ impl Controller {
 
     /// The step to retry after a rejected step `h` of error `err` (> 1).
     fn rejected(&self, err: Real, h: Real) -> Real {
-        let fac11 = err.powf(self.exponent - 0.75 * self.pi.beta);
+        let fac11 = err.powf(self.exponent - self.pi.shift);
         h * (SAFETY / fac11).max(self.pi.shrink)
     }
 }
