@@ -152,9 +152,15 @@ def accuracy(
         pool = [r for r in runs if r["problem"] == p and (adaptive is None or (r["integrator"] in ADAPTIVE) == adaptive)]
         return cheapest(pool, t)
     rounds = QUICK_DUEL_ROUNDS if quick else DUEL_ROUNDS
+    def contenders(p: str, t: float, adaptive: bool) -> List[Dict[str, Any]]:
+        each = (best_of(p, i, t) for i in integrators if (i in ADAPTIVE) == adaptive)
+        return [r for r in each if r is not None]
+    def best_of(p: str, integrator: str, t: float) -> Optional[Dict[str, Any]]:
+        return cheapest([r for r in runs if r["problem"] == p and r["integrator"] == integrator], t)
     def against(p: str, t: float) -> Dict[str, Any]:
         fixed, adaptive = best(p, t, False), best(p, t, True)
-        return _speedup(_name(fixed), _name(adaptive), _duel(p, fixed, adaptive, rounds, repeats))
+        duel = _duel(p, contenders(p, t, False), contenders(p, t, True), rounds, repeats)
+        return _speedup(_name(fixed), _name(adaptive), duel)
     result = {"runs": runs, "orders": orders, "references": references,
               "cheapest": {p: {str(t): _name(best(p, t)) for t in (1e-3, 1e-6)} for p in problems},
               "adaptive_against_fixed": {p: {str(t): against(p, t) for t in (1e-3, 1e-6)} for p in problems},
@@ -177,15 +183,18 @@ def _name(run: Optional[Dict[str, Any]]) -> Optional[Dict[str, Any]]:
 
 
 def _speedup(fixed: Optional[Dict[str, Any]], adaptive: Optional[Dict[str, Any]],
-             duel: Optional[Dict[str, float]] = None) -> Dict[str, Any]:
+             duel: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
     """The cheapest fixed-step and adaptive runs to one accuracy, and the ratio of their
     times (how many times faster the adaptive one is; None where either never got there):
-    from their interleaved re-timing ``duel`` where there is one, else from the sweep."""
+    from their interleaved re-timing ``duel`` where there is one (whose fastest runs are then
+    the ones named), else from the sweep."""
     ratio = sweep_ratio = None
     if fixed is not None and adaptive is not None and adaptive["wall"] > 0:
         ratio = sweep_ratio = fixed["wall"] / adaptive["wall"]
     if duel is not None:
         ratio = duel["fixed"] / duel["adaptive"]
+        fixed, adaptive = _name(duel["fixed_run"]), _name(duel["adaptive_run"])
+        duel = {k: v for k, v in duel.items() if not k.endswith("_run")}
     return {"fixed": fixed, "adaptive": adaptive, "speedup": ratio, "sweep_speedup": sweep_ratio, "duel": duel}
 
 
@@ -197,22 +206,32 @@ def _remeasure(problem: "_mote.Problem", run: Dict[str, Any], repeats: int) -> f
     return problem.measure(integrator, run["per_sample"], repeats=repeats)["wall"]
 
 
-def _duel(name: str, fixed: Optional[Dict[str, Any]], adaptive: Optional[Dict[str, Any]],
-          rounds: int, repeats: int) -> Optional[Dict[str, float]]:
-    """The cheapest fixed-step and adaptive runs timed again in alternation, ``rounds``
-    times each (fixed first in even rounds, adaptive first in odd ones), the fastest of
-    each: the sweeps time one integrator after another, and on a shared machine a slow
-    spell of seconds then falls on one side of the ratio. None where either is missing or
-    took longer than ``DUEL_MAX_WALL`` (a long run averages such spells out itself)."""
-    if fixed is None or adaptive is None or max(fixed["wall"], adaptive["wall"]) > DUEL_MAX_WALL:
+def _duel(name: str, fixed: Sequence[Dict[str, Any]], adaptive: Sequence[Dict[str, Any]],
+          rounds: int, repeats: int) -> Optional[Dict[str, Any]]:
+    """The cheapest run of each fixed-step and each adaptive method (the sweep's, to one
+    accuracy) timed again in alternation, ``rounds`` times each (in turn, the order reversed
+    in odd rounds), the fastest of each side with its run: the sweeps time one integrator
+    after another, and on a shared machine a slow spell of seconds then falls on one side
+    of the ratio, or picks the wrong method of a side. Runs that took longer than
+    ``DUEL_MAX_WALL`` keep their sweep time (a long run averages such spells out itself);
+    None where either side has no run, or its fastest took longer than that."""
+    if not fixed or not adaptive:
+        return None
+    if min(r["wall"] for r in fixed) > DUEL_MAX_WALL or min(r["wall"] for r in adaptive) > DUEL_MAX_WALL:
         return None
     problem = _mote.Problem(name)
-    best = {"fixed": math.inf, "adaptive": math.inf}
+    runs = [("fixed", r) for r in fixed] + [("adaptive", r) for r in adaptive]
+    times = [r["wall"] if r["wall"] > DUEL_MAX_WALL else math.inf for _, r in runs]
     for k in range(rounds):
-        order = [("fixed", fixed), ("adaptive", adaptive)]
-        for side, run in order if k % 2 == 0 else order[::-1]:
-            best[side] = min(best[side], _remeasure(problem, run, repeats))
-    return {"fixed": best["fixed"], "adaptive": best["adaptive"], "rounds": rounds}
+        order = list(range(len(runs)))
+        for i in order if k % 2 == 0 else order[::-1]:
+            if runs[i][1]["wall"] <= DUEL_MAX_WALL:
+                times[i] = min(times[i], _remeasure(problem, runs[i][1], repeats))
+    result: Dict[str, Any] = {"rounds": rounds}
+    for side in ("fixed", "adaptive"):
+        i = min((i for i in range(len(runs)) if runs[i][0] == side), key=lambda i: times[i])
+        result[side], result[f"{side}_run"] = times[i], runs[i][1]
+    return result
 
 
 def _setting(run: Dict[str, Any]) -> str:
@@ -256,9 +275,10 @@ def _accuracy_markdown(result: Dict[str, Any], problems: Sequence[str], integrat
     for p in problems:
         lines.append(f"| {p} | " + " | ".join(_fmt(result["orders"][p][i], ".2f") for i in fixed) + " |")
     lines += ["", "## Adaptive against fixed steps: the cheapest run of each kind to a largest error", "",
-              "The two runs (times from the sweep) are timed again in alternation; \"faster by\" is the ratio "
-              "of those times (the fastest of each), or of the sweep's where a run took over "
-              f"{DUEL_MAX_WALL:g} s; \"in the sweep\" is the sweep's ratio.", "",
+              "The cheapest run of each method to the error is timed again, in alternation with the "
+              "others; the fastest of each kind are named, and \"faster by\" is the ratio of their times, or "
+              f"of the sweep's where a run took over {DUEL_MAX_WALL:g} s; \"in the sweep\" is the ratio of "
+              "the sweep's cheapest runs.", "",
               "| problem | error | cheapest fixed step | cheapest adaptive | adaptive faster by | in the sweep |",
               "|---|---|---|---|---|---|"]
     for p in problems:

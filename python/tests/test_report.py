@@ -34,9 +34,18 @@ def test_the_adaptive_ratio_comes_from_interleaved_times(accuracy):
     assert duel is not None and duel["rounds"] == report.QUICK_DUEL_ROUNDS
     assert duel["fixed"] > 0 and duel["adaptive"] > 0
     assert cell["speedup"] == duel["fixed"] / duel["adaptive"]
-    assert cell["sweep_speedup"] == cell["fixed"]["wall"] / cell["adaptive"]["wall"]
+    # The sweep's ratio is of the sweep's cheapest runs of each kind; the re-timed ones named
+    # are each the cheapest run of their method.
+    runs = [r for r in result["runs"] if r["problem"] == "harmonic"]
+    fixed = report.cheapest([r for r in runs if r["integrator"] not in report.ADAPTIVE], 1e-3)
+    adaptive = report.cheapest([r for r in runs if r["integrator"] in report.ADAPTIVE], 1e-3)
+    assert cell["sweep_speedup"] == fixed["wall"] / adaptive["wall"]
+    for side in ("fixed", "adaptive"):
+        named = cell[side]
+        own = report.cheapest([r for r in runs if r["integrator"] == named["integrator"]], 1e-3)
+        assert (named["dt"], named["rtol"]) == (own["dt"], own.get("rtol"))
     # A cell where one kind never got there has no ratio and no re-timing.
-    assert report._duel("harmonic", None, cell["adaptive"], 2, 1) is None
+    assert report._duel("harmonic", [], [adaptive], 2, 1) is None
 
 
 def test_accuracy_files_and_failures(accuracy):
