@@ -301,11 +301,19 @@ fn every_default_step_meets_the_position_bound() {
 
 /// Cells of the stability report where backward Euler's Newton gave up in its first step
 /// (2000 iterations): a flat stiff cloth at a long step, which must fall half a metre while
-/// its springs barely stretch. They converge since the tensions are taken from the lengths
-/// after a line search that cut the step below a tenth (see `integrate/newton/tensions.rs`).
+/// its springs barely stretch. The first two converge since the tensions are taken from the
+/// lengths after a line search that cut the step below a tenth (see
+/// `integrate/newton/tensions.rs`), or after 1000 iterations by continuation in stiffness;
+/// the stiffest ones only by continuation (`integrate/newton/continuation.rs`).
 #[test]
 fn a_stiff_cloth_at_a_long_step_converges() {
-    for (k, dt) in [(1e8, 1.0), (1e10, 0.1)] {
+    for (k, dt) in [
+        (1e8, 1.0),
+        (1e10, 0.1),
+        (1e10, 1.0),
+        (1e12, 0.1),
+        (1e12, 1.0),
+    ] {
         let scene = problems::cloth(8, k).unwrap();
         let mut sim = Simulation::new(scene, BackwardEuler::default());
         let stats = sim
@@ -321,5 +329,57 @@ fn a_stiff_cloth_at_a_long_step_converges() {
             drop > 0.1 * free_fall.min(1.0) && drop < free_fall,
             "k = {k:e}, dt = {dt}: mean drop {drop} m"
         );
+    }
+}
+
+/// The stiffest cloth cells, step by step, through continuation in stiffness: each step meets
+/// the position bound (read through the exposed estimate), the springs keep their rest
+/// lengths, and backward Euler's energy does not grow.
+#[test]
+fn the_stiffest_cloth_converges_by_continuation_in_stiffness() {
+    let options = NewtonOptions {
+        estimate_error: true,
+        ..Default::default()
+    };
+    for (k, dt) in [(1e10, 1.0), (1e12, 0.1)] {
+        let scene = problems::cloth(8, k).unwrap();
+        let rest: Vec<(usize, usize, f64)> = scene
+            .springs()
+            .map(|s| (s.a, s.b, s.rest_length.unwrap()))
+            .collect();
+        let l_min = rest.iter().map(|s| s.2).fold(f64::INFINITY, f64::min);
+        let mut sim = Simulation::new(scene, BackwardEuler::new(options));
+        for step in 1..=2 {
+            let before = sim.energy().total();
+            let stats = sim
+                .step(dt)
+                .unwrap_or_else(|e| panic!("k = {k:e}, dt = {dt}, step {step}: {e}"));
+            assert!(
+                stats.converged && stats.continuation_stages > 0,
+                "{stats:?}"
+            );
+            // The bound of the default stopping rule: 1e-6 of the smallest rest length.
+            let error = stats.error_estimate.unwrap();
+            assert!(
+                error <= 1e-6 * l_min,
+                "k = {k:e}, step {step}: error {error:e} m"
+            );
+            // Measured: strains of 5e-9 to 2e-8 (tensions of 100 N at k = 1e10). The position
+            // error the rule allows, 1e-6 l_min at each end, could add 2e-6; a spring
+            // stretched by 1e-5 would hold 1e5 N, a wrong step.
+            let x = sim.state().positions();
+            let strain = rest
+                .iter()
+                .map(|&(a, b, l)| ((x[a] - x[b]).norm() / l - 1.0).abs())
+                .fold(0.0, f64::max);
+            assert!(strain < 1e-5, "k = {k:e}, step {step}: strain {strain:e}");
+            // Backward Euler dissipates: the total energy falls (to its rounding: the spring
+            // energy of strains near 1e-10 at these stiffnesses is below 1e-6 J).
+            let after = sim.energy().total();
+            assert!(
+                after <= before + 1e-6,
+                "k = {k:e}, step {step}: {before} -> {after} J"
+            );
+        }
     }
 }

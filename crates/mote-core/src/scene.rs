@@ -617,6 +617,17 @@ impl Scene {
     }
 
     /// The sizes of the scene's parts (see [`Layout`]).
+    /// Sets every spring's stiffness to `s` times that of the same spring in `original`
+    /// (a clone of this scene; dampers as they are): the softened problems of Newton's
+    /// continuation in stiffness.
+    #[cfg(feature = "implicit")]
+    pub(crate) fn scale_stiffness_from(&mut self, original: &Scene, s: Real) {
+        let links = std::sync::Arc::make_mut(&mut self.links);
+        for (link, o) in links.iter_mut().zip(original.links()) {
+            link.hooke = o.hooke * s;
+        }
+    }
+
     pub(crate) fn layout(&self) -> Layout {
         Layout {
             particles: self.x0.len(),

@@ -39,6 +39,10 @@ pub struct StepStats {
     pub newton_iterations: u64,
     /// Step-length halvings of the line search.
     pub line_search_backtracks: u64,
+    /// Softened problems an implicit step was solved through after Newton's iteration alone
+    /// did not converge (continuation in stiffness, see [`crate::NewtonOptions`]); their
+    /// iterations are in `newton_iterations`.
+    pub continuation_stages: u64,
     /// Measurements of the position error a Newton iterate leaves (each one assembly,
     /// factorisation and solve of the projected matrix, counted in those too): the stopping
     /// rule checks its bound this way, and [`crate::NewtonOptions::estimate_error`] asks for
@@ -108,6 +112,7 @@ impl AddAssign for StepStats {
         self.linear_iterations += o.linear_iterations;
         self.newton_iterations += o.newton_iterations;
         self.line_search_backtracks += o.line_search_backtracks;
+        self.continuation_stages += o.continuation_stages;
         self.error_estimates += o.error_estimates;
         self.time_of_impact_queries += o.time_of_impact_queries;
         self.contacts += o.contacts;

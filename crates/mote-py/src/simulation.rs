@@ -129,6 +129,7 @@ counters!(
     linear_iterations: "Conjugate-gradient iterations (of the CG solver, or of the truncated CG on an indefinite matrix).",
     newton_iterations: "Newton iterations.",
     line_search_backtracks: "Line-search step halvings.",
+    continuation_stages: "Softened problems an implicit step was solved through after Newton alone did not converge (continuation in stiffness).",
     error_estimates: "Measurements of the position error a Newton iterate leaves (each one assembly, factorisation and solve).",
     time_of_impact_queries: "Time-of-impact queries of the collision pass.",
     contacts: "Impacts a collider responded to.",

@@ -35,6 +35,9 @@
 //!    too is measured before stopping when the position rule is on: at k = 1e9 the floor
 //!    stopped a cloth-20 step with 1e-3 of a rest length left).
 //!
+//! A step not converged after 1000 iterations is solved again by continuation in stiffness
+//! ([`continuation`]): softened springs first, stiffened stage by stage.
+//!
 //! Where it is slow: large cloth, whose buckling steps fall back to the projected matrix in
 //! most iterations (at N = 100 and k = 1e3 a compressive strain of 4e-6 already outweighs the
 //! masses, `m l / (k h^2)`), where the corrections stay near 1e-3 of a rest length for a
@@ -44,6 +47,7 @@
 //! exact factorisation after a fallback were measured and lost; the counts and the losers
 //! are in `benches/README.md`.
 
+mod continuation;
 mod direction;
 mod line_search;
 mod merit;
@@ -225,25 +229,59 @@ impl NewtonSolver {
 
     /// Solves `M (w - v) = h f(x + h w, w)` at time `t` for `w` (then in [`Self::velocity`]).
     pub fn solve(&mut self, p: &StepProblem<'_>) -> Result<StepStats, StepError> {
+        let opts = self.options;
+        self.w.copy_from_slice(p.v);
+        let plain = opts.max_iterations.min(continuation::PLAIN_ITERATIONS);
+        let mut stats = self.iterate(p, opts.position_tolerance, plain)?;
+        if !stats.converged && plain < opts.max_iterations {
+            let left = opts.max_iterations - plain;
+            if let Some(continued) = self.continuation(p, left)? {
+                let (converged, error) = (continued.converged, continued.error_estimate);
+                stats += continued;
+                (stats.converged, stats.error_estimate) = (converged, error);
+            }
+        }
+        stats.steps = 1;
+        if opts.estimate_error && !(stats.converged && stats.error_estimate.is_some()) {
+            stats.error_estimate = Some(self.error_estimate(p, &mut stats)?);
+        }
+        if !stats.converged && !opts.accept_unconverged {
+            return Err(StepError::NewtonDidNotConverge {
+                step: p.step,
+                iterations: stats.newton_iterations as usize,
+                residual: stats.residual,
+            });
+        }
+        Ok(stats)
+    }
+
+    /// Newton's iteration on `p` from the current `w`, at most `max_iterations` of them, to
+    /// `position_tolerance` (and the options' residual tolerances): its counts, residual and
+    /// whether it converged.
+    fn iterate(
+        &mut self,
+        p: &StepProblem<'_>,
+        position_tolerance: Real,
+        max_iterations: usize,
+    ) -> Result<StepStats, StepError> {
         let mut stats = StepStats {
             steps: 1,
             ..Default::default()
         };
         let opts = self.options;
         self.factored = false;
-        self.w.copy_from_slice(p.v);
         let mut merit = self.evaluate(p, false)?;
         stats.force_evaluations += 1;
         self.accept_trial();
         self.start_tensions(p.scene);
         let r0 = self.residual_norm(p);
         let threshold = opts.tolerance * r0 + opts.absolute_tolerance;
-        let mut contraction = Contraction::new(opts.position_tolerance * self.length_scale);
+        let mut contraction = Contraction::new(position_tolerance * self.length_scale);
         // At least one iteration unless the residual is zero: the round-off floor is a
         // conservative bound, and on cloth-100 at k = 1e9 it exceeds the residual of gravity
         // itself (5.7 against 0.16 m/s), where stopping at once leaves the cloth in the air.
         let mut converged = r0 == 0.0;
-        while !converged && (stats.newton_iterations as usize) < opts.max_iterations {
+        while !converged && (stats.newton_iterations as usize) < max_iterations {
             if !crate::interrupt::keep_going() {
                 return Err(StepError::Interrupted {
                     steps: p.step.saturating_sub(1),
@@ -262,7 +300,7 @@ impl NewtonSolver {
             let contracted = contraction.converged(correction, alpha == 1.0);
             converged = stalled;
             if !stalled && (contracted || self.converged(p, threshold)) {
-                converged = opts.position_tolerance == 0.0 || {
+                converged = position_tolerance == 0.0 || {
                     // The bound is predicted met (or the residual is at round-off, whose
                     // floor is conservative): measure it.
                     let error = self.error_estimate(p, &mut stats)?;
@@ -273,16 +311,6 @@ impl NewtonSolver {
         }
         stats.residual = self.residual_norm(p);
         stats.converged = converged;
-        if opts.estimate_error && !(converged && stats.error_estimate.is_some()) {
-            stats.error_estimate = Some(self.error_estimate(p, &mut stats)?);
-        }
-        if !converged && !opts.accept_unconverged {
-            return Err(StepError::NewtonDidNotConverge {
-                step: p.step,
-                iterations: stats.newton_iterations as usize,
-                residual: stats.residual,
-            });
-        }
         Ok(stats)
     }
 }

@@ -88,7 +88,14 @@ pub struct NewtonOptions {
     pub absolute_tolerance: Real,
     /// Iteration cap per step (default 2000: about three times the most any step of the cloth
     /// benchmarks takes at k up to 1e9, see `benches/README.md`; the path through these
-    /// nonconvex problems moves with rounding, so the cap leaves room).
+    /// nonconvex problems moves with rounding, so the cap leaves room). A step that has not
+    /// converged after 1000 iterations, with more allowed, is solved again from its start by
+    /// continuation in stiffness, within what is left of the cap: its springs softened so
+    /// that the stiffest is 100 times its masses' inertia over the step, then stiffened
+    /// tenfold per stage back to theirs, each stage starting from the last one's solution
+    /// (counted in [`crate::StepStats::continuation_stages`]). That solves the steps where
+    /// a nearly rigid cloth must turn far (k = 1e10 N at dt = 1 s), in which every straight
+    /// Newton step lengthens the springs it turns and the line search creeps.
     pub max_iterations: usize,
     /// Backtracking line search on the incremental potential (default on).
     pub line_search: bool,
