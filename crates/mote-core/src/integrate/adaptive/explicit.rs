@@ -218,8 +218,7 @@ impl Scheme for Erk {
         for i in (0..x.len()).filter(|&i| w[i] > 0.0) {
             let k = self.slopes(i);
             let squares = |e: &Terms| {
-                let d = sum(k, e);
-                let (ex, ev) = (Vec3::new(d[0], d[1], d[2]), Vec3::new(d[3], d[4], d[5]));
+                let (ex, ev) = halves(&sum(k, e));
                 error_squares(tolerance, (&x[i], &v[i]), (&xo[i], &vo[i]), (&ex, &ev))
             };
             high += squares(&t.sums.e);
@@ -295,9 +294,10 @@ impl Scheme for Erk {
                 *d += k * wj;
             }
         }
+        let (dx, dv) = halves(&d);
         (
-            cur.positions()[i] + Vec3::new(d[0], d[1], d[2]) * self.h,
-            cur.velocities()[i] + Vec3::new(d[3], d[4], d[5]) * self.h,
+            cur.positions()[i] + dx * self.h,
+            cur.velocities()[i] + dv * self.h,
         )
     }
 }
@@ -308,6 +308,12 @@ fn store(k: &mut [Slope], stages: usize, s: usize, (v, a): (&[Vec3], &[Vec3])) {
     for ((k, v), a) in k.chunks_exact_mut(stages).zip(v).zip(a) {
         k[s] = [v.x, v.y, v.z, a.x, a.y, a.z];
     }
+}
+
+/// A slope's `k_x` and `k_v`.
+#[inline]
+fn halves(d: &Slope) -> (Vec3, Vec3) {
+    (Vec3::new(d[0], d[1], d[2]), Vec3::new(d[3], d[4], d[5]))
 }
 
 /// `sum_j c_j k_j` over the terms `(j, c_j)` of one particle's stages `k`.
@@ -336,9 +342,9 @@ fn combine(
     let mut from = 0;
     for end in still.iter().copied().chain(std::iter::once(x.len())) {
         for i in from..end {
-            let d = sum(&k[i * stages..(i + 1) * stages], terms);
-            xo[i] = x[i] + Vec3::new(d[0], d[1], d[2]) * h;
-            vo[i] = v[i] + Vec3::new(d[3], d[4], d[5]) * h;
+            let (dx, dv) = halves(&sum(&k[i * stages..(i + 1) * stages], terms));
+            xo[i] = x[i] + dx * h;
+            vo[i] = v[i] + dv * h;
         }
         if end < x.len() {
             (xo[end], vo[end]) = (x[end] + Vec3::zeros(), v[end] + Vec3::zeros());
