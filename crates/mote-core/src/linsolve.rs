@@ -10,7 +10,10 @@ use faer::matrix_free::conjugate_gradient::{
     CgParams, conjugate_gradient, conjugate_gradient_scratch,
 };
 use faer::matrix_free::{LinOp, Precond};
-use faer::sparse::linalg::cholesky::{SymbolicCholesky, factorize_symbolic_cholesky};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, SymbolicCholesky, factorize_symbolic_cholesky,
+};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, MatRef, Par, Side};
 
@@ -172,6 +175,16 @@ pub(crate) const MAX_FILL: usize = 64;
 /// Factors below this many entries (80 MB) are made whatever their fill.
 pub(crate) const FILL_FLOOR: usize = 10_000_000;
 
+/// faer takes the supernodal factorisation over the simplicial one where its flops per entry
+/// of the factor exceed 40 times this (its `SupernodalThreshold::AUTO` is 1). A matrix of
+/// 3x3 blocks has supernodes at least 3 wide, so the supernodal kernels pay off sooner. On
+/// backward Euler's Newton matrices (`benches/README.md`): cloth-6 to cloth-16 (8 to 40
+/// flops per entry, simplicial under `AUTO`) factorise 2.2 to 3.7 times faster supernodal,
+/// cloth-4 (8 to 10) 1.2 times; a hanging chain's block-tridiagonal matrix (2 to 3) stays
+/// simplicial, which factorises it 1.6 times faster (chain-20) and solves 2.4 times faster
+/// (chain-1000). The switch is at 5 flops per entry.
+const SUPERNODAL_THRESHOLD: SupernodalThreshold = SupernodalThreshold(5.0 / 40.0);
+
 impl Cholesky {
     /// The pattern and symbolic factorisation for `m`'s block structure, or the number of
     /// entries the factor would have if that is more than [`MAX_FILL`] times the matrix's
@@ -202,13 +215,13 @@ impl Cholesky {
             }
         }
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            pattern,
-            Side::Lower,
-            Default::default(),
-            Default::default(),
-        )
-        .expect("symbolic Cholesky of a valid pattern");
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SUPERNODAL_THRESHOLD,
+            ..Default::default()
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(pattern, Side::Lower, Default::default(), params)
+                .expect("symbolic Cholesky of a valid pattern");
         let entries = symbolic.len_val();
         if entries > FILL_FLOOR && entries > MAX_FILL * row_idx.len() {
             return Err(entries);
