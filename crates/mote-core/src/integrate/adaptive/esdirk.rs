@@ -12,8 +12,11 @@
 //!
 //! Each implicit stage `Y = Y~ + gamma h F(Y)` of `y = (x, v)` is
 //! `V = V~ + gamma h f(X~ + gamma h V, V)/m`, `X = X~ + gamma h V`: the velocity problem of
-//! backward Euler from `(X~, V~)` with step `gamma h`, solved by the same Newton iteration,
-//! sparse Cholesky and symbolic factorisation.
+//! backward Euler from `(X~, V~)` with step `gamma h`, with the same sparse Cholesky and
+//! symbolic factorisation: first by simplified Newton on one factorisation per attempt
+//! (`newton/simplified.rs`), and where that does not converge by backward Euler's Newton
+//! iteration. Each solve is kept [`NEWTON_FRACTION`] below the step's tolerances, of
+//! positions and of velocities.
 
 use crate::error::StepError;
 use crate::math::{Real, Vec3};
@@ -21,7 +24,7 @@ use crate::scene::Scene;
 use crate::state::State;
 use crate::stats::StepStats;
 
-use super::super::newton::{NewtonOptions, NewtonSolver, StepProblem};
+use super::super::newton::{CorrectionNorm, NewtonOptions, NewtonSolver, StepProblem};
 use super::explicit::adaptive_integrator;
 use super::{
     AdaptiveOptions, ControllerState, Driver, Pi, Scheme, Tolerance, accelerations, error_squares,
@@ -147,6 +150,10 @@ pub(crate) struct Esdirk {
     newton: Option<NewtonSolver>,
     /// The scene's smallest rest length \[m\] (the Newton stopping rule's scale).
     length_scale: Real,
+    /// The stopping norm of the simplified stage solves: the step's tolerances.
+    norm: CorrectionNorm,
+    /// The last stage's simplified solve converged.
+    simplified_converges: bool,
     /// Stage velocities and accelerations (stage 0: the start's).
     v: Vec<Vec<Vec3>>,
     a: Vec<Vec<Vec3>>,
@@ -167,6 +174,13 @@ impl Esdirk {
             newton_options,
             newton: None,
             length_scale: 1.0,
+            norm: CorrectionNorm {
+                rtol: 0.0,
+                atol_position: 0.0,
+                atol_velocity: 0.0,
+                bound: NEWTON_FRACTION,
+            },
+            simplified_converges: true,
             v: Vec::new(),
             a: Vec::new(),
             xt: Vec::new(),
@@ -199,7 +213,20 @@ impl Esdirk {
             dt: dh,
             step,
         };
-        match newton.solve(&problem) {
+        // Simplified Newton on the attempt's one factorisation first (made at its first
+        // stage), the full iteration where it does not converge; once it has failed in an
+        // attempt, its factor is too far from this step's matrices for the stages left.
+        let simplified = if k == 1 || self.simplified_converges {
+            newton.solve_simplified(&problem, k == 1, &self.norm)?
+        } else {
+            None
+        };
+        self.simplified_converges = simplified.is_some();
+        let solved = match simplified {
+            Some(s) => Ok(s),
+            None => newton.solve(&problem),
+        };
+        match solved {
             Ok(mut s) => {
                 s.steps = 0;
                 *stats += s;
@@ -293,12 +320,22 @@ impl Scheme for Esdirk {
         let (x0, v0, t0) = (cur.positions(), cur.velocities(), cur.time());
         let step = cur.step() + 1;
         let dh = t.gamma * h;
-        // Newton solves well below the position tolerance of this step.
+        // Newton solves well below the tolerances of this step, of positions and of
+        // velocities: a stage's velocity error `dw` moves its positions by `dh dw`.
         let size = x0.iter().fold(0.0, |m: Real, x| m.max(x.amax()));
-        let floor = NEWTON_FRACTION * (tolerance.atol_position + tolerance.rtol * size);
+        let speed = v0.iter().fold(0.0, |m: Real, v| m.max(v.amax()));
+        let floor = NEWTON_FRACTION
+            * (tolerance.atol_position + tolerance.rtol * size)
+                .min(dh * (tolerance.atol_velocity + tolerance.rtol * speed));
         let mut options = self.newton_options;
         options.position_tolerance = options.position_tolerance.min(floor / self.length_scale);
         self.newton.as_mut().expect("prepared").set_options(options);
+        self.norm = CorrectionNorm {
+            rtol: tolerance.rtol,
+            atol_position: tolerance.atol_position,
+            atol_velocity: tolerance.atol_velocity,
+            bound: NEWTON_FRACTION,
+        };
         for k in 1..t.stages {
             let row = &t.a[k];
             for i in 0..x0.len() {
@@ -462,9 +499,10 @@ esdirk_method!(
 /// TR-BDF2: an adaptive, L-stable, second-order implicit method for stiff scenes, its error
 /// estimated by an embedded third-order solution (Hosea and Shampine 1996) and its dense
 /// output a cubic Hermite interpolant. Each step solves two backward-Euler-like velocity
-/// problems of step `(1 - sqrt(2)/2) h` by [`NewtonOptions`]' Newton iteration (kept 100
-/// times below the step's position tolerance); a Newton solve that fails rejects the step
-/// and retries it at a fifth.
+/// problems of step `(1 - sqrt(2)/2) h`, kept 100 times below the step's tolerances: by
+/// simplified Newton on one factorisation per attempt (as Radau5 and CVODE do), and where
+/// that does not converge by [`NewtonOptions`]' Newton iteration; a Newton solve that fails
+/// rejects the step and retries it at a fifth.
 ///
 /// ```
 /// use mote_core::{AdaptiveOptions, Particle, Scene, Simulation, Spring, TrBdf2, Vec3};
@@ -491,8 +529,9 @@ esdirk_method!(
 /// KenCarp4, ESDIRK4(3)6L\[2\]SA (Kennedy and Carpenter 2003; OrdinaryDiffEq's `KenCarp4`):
 /// an adaptive, L-stable, fourth-order implicit method with a third-order embedded
 /// estimate, five Newton solves of step `h/4` per step (sharing backward Euler's sparse
-/// Cholesky), and a cubic Hermite dense output. For stiff scenes wanted more accurately
-/// than TR-BDF2 gives at its cost; its Newton options as [`TrBdf2`]'s.
+/// Cholesky, solved as [`TrBdf2`]'s), and a cubic Hermite dense output. For stiff scenes
+/// wanted more accurately than TR-BDF2 gives at its cost; its Newton options as
+/// [`TrBdf2`]'s.
 ///
 /// ```
 /// use mote_core::{AdaptiveOptions, KenCarp4, Particle, Scene, Simulation, Spring, Vec3};

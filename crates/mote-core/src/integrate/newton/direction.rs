@@ -81,7 +81,7 @@ impl NewtonSolver {
     /// Assembles the projected matrix at the tensions the current lengths give, kept in
     /// `predicted` (the next iteration predicts anew: the iteration's own tensions stay as
     /// they are if it goes on).
-    fn assemble_at_lengths(&mut self, p: &StepProblem<'_>, stats: &mut StepStats) {
+    pub(super) fn assemble_at_lengths(&mut self, p: &StepProblem<'_>, stats: &mut StepStats) {
         for (t, link) in self.predicted.iter_mut().zip(p.scene.links()) {
             *t = spring::tension(link, (self.y[link.a()] - self.y[link.b()]).norm());
         }
@@ -177,7 +177,7 @@ impl NewtonSolver {
     }
 
     /// `gradient = -r` at the current iterate.
-    fn set_gradient(&mut self, p: &StepProblem<'_>) {
+    pub(super) fn set_gradient(&mut self, p: &StepProblem<'_>) {
         for (k, &i) in self.blocks.free_particles.iter().enumerate() {
             let r = self.residual(p, i);
             self.gradient[3 * k..3 * k + 3].copy_from_slice(&[-r.x, -r.y, -r.z]);
@@ -186,7 +186,7 @@ impl NewtonSolver {
 
     /// The user forces' Jacobian blocks at the current iterate, analytic where a force has
     /// one, forward differences otherwise.
-    fn user_jacobian(&mut self, p: &StepProblem<'_>) -> Result<(), StepError> {
+    pub(super) fn user_jacobian(&mut self, p: &StepProblem<'_>) -> Result<(), StepError> {
         self.jacobian.clear();
         self.jacobian_ranges.clear();
         for (index, force) in p.scene.forces().iter().enumerate() {
@@ -233,22 +233,38 @@ impl NewtonSolver {
         stats.assembly_time += started.elapsed();
     }
 
+    /// Factorises the projected matrix or the full one with the sparse Cholesky (which must
+    /// exist); false if it is not positive definite. Records in `factored` whether the
+    /// factor now holds a matrix.
+    pub(super) fn factorize(&mut self, projected: bool, stats: &mut StepStats) -> bool {
+        let matrix = if projected { &self.blocks } else { &self.full };
+        let cholesky = self.cholesky.as_mut().expect("a sparse Cholesky");
+        let started = Instant::now();
+        self.factored = cholesky.factorize(matrix).is_ok();
+        stats.factorization_time += started.elapsed();
+        if self.factored {
+            stats.factorizations += 1;
+        }
+        self.factored
+    }
+
+    /// Solves `rhs` in place with the sparse Cholesky's current factor (which must exist).
+    pub(super) fn solve_factored(&mut self, stats: &mut StepStats) {
+        let cholesky = self.cholesky.as_mut().expect("a sparse Cholesky");
+        let started = Instant::now();
+        cholesky.solve_in_place(&mut self.rhs);
+        stats.solve_time += started.elapsed();
+    }
+
     /// Solves the factorised system for `rhs` in place, with the full matrix or the projected
     /// one; false if that matrix is not positive definite.
     pub(super) fn solve_linear(&mut self, projected: bool, stats: &mut StepStats) -> bool {
         let matrix = if projected { &self.blocks } else { &self.full };
-        if let Some(cholesky) = &mut self.cholesky {
-            let started = Instant::now();
-            let factored = cholesky.factorize(matrix).is_ok();
-            stats.factorization_time += started.elapsed();
-            self.factored = factored;
-            if !factored {
+        if self.cholesky.is_some() {
+            if !self.factorize(projected, stats) {
                 return false;
             }
-            stats.factorizations += 1;
-            let started = Instant::now();
-            cholesky.solve_in_place(&mut self.rhs);
-            stats.solve_time += started.elapsed();
+            self.solve_factored(stats);
             true
         } else if let Some(cg) = &mut self.cg {
             let (tolerance, max_iterations) = match self.options.linear_solver {

@@ -12,7 +12,7 @@ use super::stopping::ROUNDOFF_ULPS;
 use super::{NewtonSolver, StepProblem};
 
 /// Armijo's sufficient-decrease constant.
-const ARMIJO: Real = 1e-4;
+pub(super) const ARMIJO: Real = 1e-4;
 /// Largest multiple of a projected Newton step the line search starts from (its choice is
 /// measured in `benches/README.md`).
 const MAX_EXTRAPOLATION: Real = 16.0;

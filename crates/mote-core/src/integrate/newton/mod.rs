@@ -53,10 +53,12 @@ mod line_search;
 mod merit;
 mod newton_cg;
 mod options;
+mod simplified;
 mod stopping;
 mod tensions;
 
 pub use options::{Hessian, LinearSolver, NewtonOptions};
+pub(crate) use simplified::CorrectionNorm;
 
 use crate::error::StepError;
 use crate::forces::jacobian::Differences;
