@@ -383,3 +383,52 @@ fn the_stiffest_cloth_converges_by_continuation_in_stiffness() {
         }
     }
 }
+
+/// At small steps backward Euler's step is solved by simplified Newton on the matrix the last
+/// step's error measurement factorised, and measured before it is taken: cloth-8 at
+/// dt = 1 ms, 100 steps from rest, one factorisation per step (the measurement's) and one
+/// at the start, every step within the position bound of 1e-6 of the smallest rest length.
+#[test]
+fn small_backward_euler_steps_take_one_factorisation_each() {
+    let n = 8;
+    let smallest_rest_length = 1.0 / (n - 1) as f64;
+    let options = NewtonOptions {
+        estimate_error: true,
+        ..Default::default()
+    };
+    let scene = problems::cloth(n, 1e3).unwrap();
+    let mut sim = Simulation::new(scene, BackwardEuler::new(options));
+    let mut factorizations = 0;
+    for step in 1..=100 {
+        let stats = sim.step(1e-3).unwrap();
+        let error = stats.error_estimate.expect("asked for");
+        assert!(
+            stats.converged && error <= 1e-6 * smallest_rest_length,
+            "step {step}: error {error:e} m"
+        );
+        factorizations += stats.factorizations;
+    }
+    assert_eq!(factorizations, 101);
+}
+
+/// The simplified solve's first matrix is the same whether the last step's measurement left
+/// it factorised or a resumed run factorises it anew: a run resumed from its state after 10
+/// steps (a new simulation, no factor held) ends where the uninterrupted run does, bit for
+/// bit, at a small step (where the simplified solves converge) and at the bench's (where the
+/// full iteration solves most steps).
+#[test]
+fn a_resumed_backward_euler_run_continues_bit_for_bit() {
+    for (k, dt) in [(1e3, 1e-3), (1e5, 1e-3), (1e3, 1.0 / 60.0)] {
+        let make = || Simulation::new(problems::cloth(8, k).unwrap(), BackwardEuler::default());
+        let mut whole = make();
+        whole.advance(dt, 20).unwrap();
+        let mut first = make();
+        first.advance(dt, 10).unwrap();
+        let mut resumed = make();
+        resumed.set_state(first.state().clone()).unwrap();
+        resumed.advance(dt, 10).unwrap();
+        let (a, b) = (resumed.state(), whole.state());
+        assert_eq!(a.positions(), b.positions(), "k = {k:e}, dt = {dt}");
+        assert_eq!(a.velocities(), b.velocities(), "k = {k:e}, dt = {dt}");
+    }
+}

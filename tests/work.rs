@@ -78,26 +78,39 @@ fn implicit_step_without_springs_needs_no_factorisation() {
 #[test]
 fn implicit_step_with_springs_factorises_once_per_newton_iteration() {
     let scene = problems::cloth(8, 1e3).unwrap();
-    for stats in [
-        Simulation::new(scene.clone(), BackwardEuler::default())
-            .step(1.0 / 60.0)
-            .unwrap(),
-        Simulation::new(scene.clone(), ImplicitMidpoint::default())
-            .step(1.0 / 60.0)
-            .unwrap(),
+    // Backward Euler's first step first tries simplified Newton on the matrix at its start,
+    // one assembly and factorisation, which gives up at this step; implicit midpoint goes
+    // straight to the full iteration.
+    for (stats, simplified_start) in [
+        (
+            Simulation::new(scene.clone(), BackwardEuler::default())
+                .step(1.0 / 60.0)
+                .unwrap(),
+            1,
+        ),
+        (
+            Simulation::new(scene.clone(), ImplicitMidpoint::default())
+                .step(1.0 / 60.0)
+                .unwrap(),
+            0,
+        ),
     ] {
         assert!(stats.newton_iterations >= 1);
+        assert_eq!(stats.simplified_iterations > 0, simplified_start > 0);
         // One successful factorisation per iteration; an indefinite exact matrix costs one
         // more assembly (projected) in that iteration; each measurement of the error the
         // stopping rule makes costs one more assembly and factorisation.
         assert!(stats.error_estimates >= 1);
         assert_eq!(
             stats.factorizations,
-            stats.newton_iterations + stats.error_estimates
+            stats.newton_iterations + stats.error_estimates + simplified_start
         );
         assert_eq!(
             stats.jacobian_assemblies,
-            stats.newton_iterations + stats.projection_fallbacks + stats.error_estimates
+            stats.newton_iterations
+                + stats.projection_fallbacks
+                + stats.error_estimates
+                + simplified_start
         );
         // The cloth has dampers, so each iteration refines the factorised step by truncated
         // CG on the Newton operator, at most 10 inner iterations.

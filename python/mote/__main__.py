@@ -53,8 +53,10 @@ def demo(n: int, stiffness: float, seconds: float, out: str, pictures: bool = Tr
     with open(result.files["stats"]) as f:
         rows = list(csv.DictReader(f))
     newton = sum(int(r["newton_iterations"]) for r in rows)
+    simplified = sum(int(r["simplified_iterations"]) for r in rows)
     factorizations = sum(int(r["factorizations"]) for r in rows)
-    print(f"{newton / steps:.2f} Newton iterations/step, {factorizations} factorisations, "
+    print(f"{newton / steps:.2f} Newton iterations/step (and {simplified / steps:.2f} simplified), "
+          f"{factorizations} factorisations, "
           f"{wall * 1e3 / steps:.2f} ms/step (with the files)")
     files = dict(result.files)
     if pictures:

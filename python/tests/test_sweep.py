@@ -51,8 +51,9 @@ def test_the_table_has_a_row_per_point_with_its_outcome(serial):
     done = serial[serial["outcome"] == "finished"]
     assert (done["steps"] == 500).all() and np.allclose(done["time"], 0.05, rtol=1e-12)
     # Backward Euler solves; symplectic Euler does not.
-    assert (done[done["method"] == "backward_euler"]["newton_iterations"] > 0).all()
-    assert (done[done["method"] == "symplectic_euler"]["newton_iterations"] == 0).all()
+    iterations = done["newton_iterations"] + done["simplified_iterations"]
+    assert (iterations[done["method"] == "backward_euler"] > 0).all()
+    assert (iterations[done["method"] == "symplectic_euler"] == 0).all()
     # The observed column: the chain hangs below its anchor.
     assert (done["lowest_y"] < -0.2).all()
 

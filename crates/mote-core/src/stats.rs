@@ -35,8 +35,11 @@ pub struct StepStats {
     /// Iterations of the iterative linear solver: conjugate gradients, or the truncated
     /// conjugate gradients on an indefinite Newton matrix.
     pub linear_iterations: u64,
-    /// Newton iterations.
+    /// Newton iterations (each an assembly and a factorisation of the Newton matrix).
     pub newton_iterations: u64,
+    /// Simplified Newton iterations: a residual and a solve with a factor already made, as
+    /// TR-BDF2's and KenCarp4's stages, and backward Euler's steps, try first.
+    pub simplified_iterations: u64,
     /// Step-length halvings of the line search.
     pub line_search_backtracks: u64,
     /// Softened problems an implicit step was solved through after Newton's iteration alone
@@ -111,6 +114,7 @@ impl AddAssign for StepStats {
         self.projection_fallbacks += o.projection_fallbacks;
         self.linear_iterations += o.linear_iterations;
         self.newton_iterations += o.newton_iterations;
+        self.simplified_iterations += o.simplified_iterations;
         self.line_search_backtracks += o.line_search_backtracks;
         self.continuation_stages += o.continuation_stages;
         self.error_estimates += o.error_estimates;

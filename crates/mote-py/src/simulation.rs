@@ -108,7 +108,7 @@ macro_rules! counters {
                         parts.push(format!("{}={}", stringify!($name), s.$name));
                     }
                 )*
-                if s.newton_iterations > 0 {
+                if s.newton_iterations + s.simplified_iterations > 0 {
                     parts.push(format!("residual={:.3e}", s.residual));
                 }
                 parts.push(format!("converged={}", if s.converged { "True" } else { "False" }));
@@ -127,7 +127,8 @@ counters!(
     factorizations: "Sparse Cholesky numeric factorisations.",
     projection_fallbacks: "Newton iterations whose exact matrix was indefinite (the PSD-projected one preconditioned truncated CG on it).",
     linear_iterations: "Conjugate-gradient iterations (of the CG solver, or of the truncated CG on an indefinite matrix).",
-    newton_iterations: "Newton iterations.",
+    newton_iterations: "Newton iterations (each an assembly and a factorisation).",
+    simplified_iterations: "Simplified Newton iterations (a residual and a solve with a factor already made).",
     line_search_backtracks: "Line-search step halvings.",
     continuation_stages: "Softened problems an implicit step was solved through after Newton alone did not converge (continuation in stiffness).",
     error_estimates: "Measurements of the position error a Newton iterate leaves (each one assembly, factorisation and solve).",

@@ -9,7 +9,7 @@ use crate::scene::Scene;
 use crate::state::State;
 use crate::stats::StepStats;
 
-use super::newton::{NewtonOptions, NewtonSolver, StepProblem};
+use super::newton::{CorrectionNorm, NewtonOptions, NewtonSolver, StartFactor, StepProblem};
 use super::{Integrator, Prepared, check_step, finish_step};
 
 /// The two one-stage implicit methods, by their weight and velocity update.
@@ -60,7 +60,21 @@ impl Driver {
             dt,
             step: state.step() + 1,
         };
-        let mut stats = newton.solve(&problem)?;
+        // Backward Euler first tries simplified Newton on the matrix at the step's start,
+        // which the last step's error measurement left factorised.
+        let simplified = if method == Method::BackwardEuler
+            && options.position_tolerance > 0.0
+            && options.max_iterations > 1
+        {
+            let start = StartFactor::AtPositions;
+            newton.solve_simplified(&problem, v, start, &CorrectionNorm::Position)?
+        } else {
+            None
+        };
+        let mut stats = match simplified {
+            Some(simplified) => simplified.or_else(|| newton.solve(&problem))?,
+            None => newton.solve(&problem)?,
+        };
         out.advance_from(state, dt);
         let w = newton.velocity();
         let (xo, vo) = out.parts_mut();
@@ -119,8 +133,10 @@ macro_rules! implicit_integrator {
 ///
 /// First order and unconditionally stable: it dissipates energy (strictly, on an undamped
 /// oscillator), more at larger steps, which is what makes it the workhorse for stiff cloth.
-/// The nonlinear system is solved by Newton's method with faer's sparse Cholesky;
-/// [`NewtonOptions::linearized`] gives the one-iteration scheme of Baraff and Witkin (1998).
+/// The nonlinear system is solved by Newton's method with faer's sparse Cholesky (each step
+/// first by simplified Newton on the matrix the last step's error measurement factorised,
+/// which at small steps is all it takes); [`NewtonOptions::linearized`] gives the
+/// one-iteration scheme of Baraff and Witkin (1998).
 ///
 /// ```
 /// use mote_core::{BackwardEuler, Integrator, Particle, Scene, Spring, Vec3};

@@ -24,7 +24,9 @@ use crate::scene::Scene;
 use crate::state::State;
 use crate::stats::StepStats;
 
-use super::super::newton::{CorrectionNorm, NewtonOptions, NewtonSolver, StepProblem};
+use super::super::newton::{
+    CorrectionNorm, NewtonOptions, NewtonSolver, Simplified, StartFactor, StepProblem,
+};
 use super::explicit::adaptive_integrator;
 use super::{
     AdaptiveOptions, ControllerState, Driver, Pi, Scheme, Tolerance, accelerations, error_squares,
@@ -174,7 +176,7 @@ impl Esdirk {
             newton_options,
             newton: None,
             length_scale: 1.0,
-            norm: CorrectionNorm {
+            norm: CorrectionNorm::Weighted {
                 rtol: 0.0,
                 atol_position: 0.0,
                 atol_velocity: 0.0,
@@ -217,13 +219,18 @@ impl Esdirk {
         // stage), the full iteration where it does not converge; once it has failed in an
         // attempt, its factor is too far from this step's matrices for the stages left.
         let simplified = if k == 1 || self.simplified_converges {
-            newton.solve_simplified(&problem, k == 1, &self.norm)?
+            let factor = if k == 1 {
+                StartFactor::AtGuess
+            } else {
+                StartFactor::Held
+            };
+            newton.solve_simplified(&problem, &self.vt, factor, &self.norm)?
         } else {
             None
         };
-        self.simplified_converges = simplified.is_some();
+        self.simplified_converges = matches!(simplified, Some(Simplified::Solved(_)));
         let solved = match simplified {
-            Some(s) => Ok(s),
+            Some(simplified) => simplified.or_else(|| newton.solve(&problem)),
             None => newton.solve(&problem),
         };
         match solved {
@@ -330,7 +337,7 @@ impl Scheme for Esdirk {
         let mut options = self.newton_options;
         options.position_tolerance = options.position_tolerance.min(floor / self.length_scale);
         self.newton.as_mut().expect("prepared").set_options(options);
-        self.norm = CorrectionNorm {
+        self.norm = CorrectionNorm::Weighted {
             rtol: tolerance.rtol,
             atol_position: tolerance.atol_position,
             atol_velocity: tolerance.atol_velocity,

@@ -111,6 +111,9 @@ impl NewtonSolver {
         if !self.solve_linear(true, stats) {
             return Ok(Real::INFINITY);
         }
+        if p.scene.force_count() == 0 && self.cholesky.is_some() {
+            self.measured = Some(p.h);
+        }
         Ok(p.dt * self.correction_norm())
     }
 
@@ -240,6 +243,7 @@ impl NewtonSolver {
         let matrix = if projected { &self.blocks } else { &self.full };
         let cholesky = self.cholesky.as_mut().expect("a sparse Cholesky");
         let started = Instant::now();
+        self.measured = None;
         self.factored = cholesky.factorize(matrix).is_ok();
         stats.factorization_time += started.elapsed();
         if self.factored {

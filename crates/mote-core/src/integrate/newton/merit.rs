@@ -75,6 +75,8 @@ impl NewtonSolver {
         if !lagged {
             self.w_trial.copy_from_slice(&self.w);
         }
+        // The positions move: a held factor no longer matches them.
+        self.measured = None;
         let (w, y, f) = (&self.w_trial, &mut self.y, &mut self.f_trial);
         let m = scene.masses();
         let inv = scene.inverse_masses();

@@ -58,7 +58,7 @@ mod stopping;
 mod tensions;
 
 pub use options::{Hessian, LinearSolver, NewtonOptions};
-pub(crate) use simplified::CorrectionNorm;
+pub(crate) use simplified::{CorrectionNorm, Simplified, StartFactor};
 
 use crate::error::StepError;
 use crate::forces::jacobian::Differences;
@@ -101,6 +101,10 @@ pub(crate) struct NewtonSolver {
     projected: bool,
     /// Whether the numeric factor holds a matrix factorised in the current solve.
     factored: bool,
+    /// The step `h` for which the factor holds the projected matrix at the tensions of the
+    /// lengths at the positions `y`, exactly (an error measurement's, with `y` unchanged
+    /// since): backward Euler's next step starts there (see [`simplified`]).
+    measured: Option<Real>,
     /// The full matrix `H` at the current iterate (`blocks` holds the projected one).
     full: BlockMatrix,
     // Per free unknown: `-r`, the factorised solution for it, and Newton–CG's r, z, p, q (its
@@ -186,6 +190,7 @@ impl NewtonSolver {
             has_dampers,
             projected: false,
             factored: false,
+            measured: None,
             full,
             gradient: vec![0.0; unknowns],
             newton_step: vec![0.0; unknowns],

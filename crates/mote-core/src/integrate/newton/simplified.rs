@@ -1,21 +1,26 @@
 //! Simplified Newton: the iteration of the stiff codes (Radau5, CVODE), for the stage solves
-//! of the ESDIRK methods.
+//! of the ESDIRK methods and for backward Euler at small steps.
 //!
 //! An ESDIRK step solves several problems of the same step `gamma h` whose solutions lie
 //! close together. There one factorisation serves them all: the projected matrix at the
 //! tensions of the lengths at the first stage's start, factorised once per attempt; each
 //! iteration is a residual and a solve with it, `w <- w - A^-1 r(w)`, the whole correction.
+//! A backward Euler step starts from the factor its predecessor's error measurement left
+//! (the projected matrix at the tensions of the lengths at the positions the step starts
+//! from, [`StartFactor::AtPositions`]).
+//!
 //! The iteration converges linearly, at a rate `rho` measured from consecutive corrections.
-//! It stops when `rho/(1 - rho)` times the last correction, in the weighted RMS norm of the
-//! method's error control ([`CorrectionNorm`]), is within its bound, or when the first
-//! correction alone is (CVODE's test). It gives up, and the stage is solved by the full
-//! Newton iteration from its start:
+//! It stops when `rho/(1 - rho)` times the last correction is within its bound
+//! ([`CorrectionNorm`]: the method's weighted error norm for an ESDIRK; backward Euler's
+//! position rule, then measured), or when the first correction alone is (CVODE's test). It
+//! gives up, and the full Newton iteration solves the problem from its start:
 //! - when the rate shows it cannot converge within [`MAX_ITERATIONS`] (Hairer's test:
 //!   `rho^(left - 1)` times that estimate still above the bound) or diverges;
-//! - when a correction does not decrease the incremental potential `E` by Armijo's rule.
+//! - when a correction does not decrease the incremental potential `E` by Armijo's rule;
+//! - for backward Euler, when the measured error exceeds the bound.
 //!
-//! On cloth-8 a TR-BDF2 attempt then takes one factorisation instead of five, and the
-//! soft-to-moderate stiffnesses run 3 to 4 times faster (`benches/README.md`).
+//! On cloth-8 a TR-BDF2 attempt then takes one factorisation instead of five, and a backward
+//! Euler step of 1 ms one instead of three (`benches/README.md`).
 
 use crate::error::StepError;
 use crate::math::{EPS, Real, Vec3};
@@ -26,18 +31,66 @@ use super::newton_cg::dot;
 use super::stopping::ROUNDOFF_ULPS;
 use super::{NewtonSolver, StepProblem};
 
-/// The norm a simplified solve stops on: a correction `dw` of the velocities, with the move
-/// `dt dw` it makes of the positions, in the weighted RMS of the adaptive methods' error
-/// (each component over `atol + rtol |value|` at the problem's start), against `bound`.
+/// The norm a simplified solve stops on, and its bound.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct CorrectionNorm {
-    pub rtol: Real,
-    /// \[m\]
-    pub atol_position: Real,
-    /// \[m/s\]
-    pub atol_velocity: Real,
-    /// The error a solve may leave, in units of the tolerances.
-    pub bound: Real,
+pub(crate) enum CorrectionNorm {
+    /// A correction `dw` of the velocities, with the move `dt dw` it makes of the positions,
+    /// in the weighted RMS of the adaptive methods' error (each component over
+    /// `atol + rtol |value|` at the problem's start), against `bound` (in units of the
+    /// tolerances).
+    Weighted {
+        rtol: Real,
+        /// \[m\]
+        atol_position: Real,
+        /// \[m/s\]
+        atol_velocity: Real,
+        bound: Real,
+    },
+    /// The position move `dt |dw|_inf` against the options' `position_tolerance` times the
+    /// smallest rest length, and the error the solve leaves measured before it is taken
+    /// (backward Euler's rule, [`NewtonOptions`](super::NewtonOptions)).
+    Position,
+}
+
+/// Where a simplified solve's factor comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum StartFactor {
+    /// The projected matrix at the tensions of the lengths at the first iterate's positions
+    /// `x + h w`, factorised now.
+    AtGuess,
+    /// The factor held, if any (an ESDIRK attempt's later stages).
+    Held,
+    /// The projected matrix at the tensions of the lengths at the start positions `x`: the
+    /// last error measurement's factor where that was made there with the same `h` (a
+    /// backward Euler step measures its error at its end, the next one's start), else
+    /// factorised now. The same matrix either way, so a resumed run takes the same steps.
+    AtPositions,
+}
+
+/// What a simplified solve did.
+#[derive(Debug)]
+pub(crate) enum Simplified {
+    /// It converged: its counts.
+    Solved(StepStats),
+    /// It gave up: the work it spent (no step: `steps` 0), for the full iteration's counts.
+    GaveUp(StepStats),
+}
+
+impl Simplified {
+    /// The counts of a stage or step: this solve's if it converged, else the spent work
+    /// added to the full iteration's, `full()`.
+    pub(crate) fn or_else(
+        self,
+        full: impl FnOnce() -> Result<StepStats, StepError>,
+    ) -> Result<StepStats, StepError> {
+        match self {
+            Simplified::Solved(stats) => Ok(stats),
+            Simplified::GaveUp(mut spent) => {
+                spent += full()?;
+                Ok(spent)
+            }
+        }
+    }
 }
 
 /// The most iterations of one simplified solve (Radau5's `NIT`).
@@ -47,19 +100,19 @@ const MAX_ITERATIONS: usize = 7;
 const DIVERGING: Real = 0.99;
 
 impl NewtonSolver {
-    /// Solves `p` from `w = p.v` by simplified Newton with the factor already held for the
-    /// same `h`, or with a new one (the projected matrix at the tensions of the lengths at
-    /// `p.v`) when `refactor` asks or no valid factor is held: its counts, or `None` where
-    /// it gives up (then `w` is undefined) or there is no factor to use (no sparse
-    /// Cholesky: conjugate gradients, a dense fill, or a scene without springs). With
+    /// Solves `p` from `w = guess` by simplified Newton on the factor `factor` says, in
+    /// `norm`: [`Simplified::Solved`] with its counts, or [`Simplified::GaveUp`] with the work
+    /// it spent (then `w` is undefined); `None` where there is no sparse Cholesky factor to
+    /// use (conjugate gradients, a dense fill, or a scene without springs). With
     /// [`NewtonOptions::estimate_error`](super::NewtonOptions) it measures the error it
     /// leaves as the full iteration does.
     pub(crate) fn solve_simplified(
         &mut self,
         p: &StepProblem<'_>,
-        refactor: bool,
+        guess: &[Vec3],
+        factor: StartFactor,
         norm: &CorrectionNorm,
-    ) -> Result<Option<StepStats>, StepError> {
+    ) -> Result<Option<Simplified>, StepError> {
         if self.cholesky.is_none() {
             return Ok(None);
         }
@@ -67,22 +120,56 @@ impl NewtonSolver {
             steps: 1,
             ..Default::default()
         };
-        self.w.copy_from_slice(p.v);
+        if self.simplified(p, guess, factor, norm, &mut stats)? {
+            return Ok(Some(Simplified::Solved(stats)));
+        }
+        (stats.steps, stats.converged, stats.error_estimate) = (0, false, None);
+        Ok(Some(Simplified::GaveUp(stats)))
+    }
+
+    /// [`Self::solve_simplified`]'s iteration, its work in `stats`: whether it converged.
+    fn simplified(
+        &mut self,
+        p: &StepProblem<'_>,
+        guess: &[Vec3],
+        factor: StartFactor,
+        norm: &CorrectionNorm,
+        stats: &mut StepStats,
+    ) -> Result<bool, StepError> {
+        if factor == StartFactor::AtPositions {
+            // A user force's Jacobian depends on the iterate: no matrix of the positions alone.
+            if p.scene.force_count() > 0 {
+                return Ok(false);
+            }
+            let held = self.factored && self.measured == Some(p.h) && self.y[..] == p.x[..];
+            if !held {
+                self.y.copy_from_slice(p.x);
+                self.assemble_at_lengths(p, stats);
+                if !self.factorize(true, stats) {
+                    return Ok(false);
+                }
+            }
+        }
+        self.w.copy_from_slice(guess);
         let mut merit = self.evaluate(p, false)?;
         self.accept_trial();
         stats.force_evaluations += 1;
-        if refactor || !self.factored {
+        if factor == StartFactor::AtGuess || !self.factored {
             if p.scene.force_count() > 0 {
                 self.user_jacobian(p)?;
             }
-            self.assemble_at_lengths(p, &mut stats);
-            if !self.factorize(true, &mut stats) {
-                return Ok(None);
+            self.assemble_at_lengths(p, stats);
+            if !self.factorize(true, stats) {
+                return Ok(false);
             }
         }
         let r0 = self.residual_norm(p);
-        let bound = norm.bound;
+        let bound = match *norm {
+            CorrectionNorm::Weighted { bound, .. } => bound,
+            CorrectionNorm::Position => self.options.position_tolerance * self.length_scale,
+        };
         let mut last: Option<Real> = None;
+        let mut iterations = 0;
         let mut converged = r0 == 0.0;
         while !converged {
             if !crate::interrupt::keep_going() {
@@ -90,13 +177,14 @@ impl NewtonSolver {
                     steps: p.step.saturating_sub(1),
                 });
             }
-            if stats.newton_iterations as usize == MAX_ITERATIONS {
-                return Ok(None);
+            if iterations == MAX_ITERATIONS {
+                return Ok(false);
             }
-            stats.newton_iterations += 1;
+            iterations += 1;
+            stats.simplified_iterations += 1;
             self.set_gradient(p);
             self.rhs.copy_from_slice(&self.gradient);
-            self.solve_factored(&mut stats);
+            self.solve_factored(stats);
             let stalled = self.stalled(1.0);
             // The correction descends `E` (its matrix is positive definite): a full one that
             // does not decrease it enough heads for another root than a minimum, such as a
@@ -107,11 +195,11 @@ impl NewtonSolver {
             stats.force_evaluations += 1;
             let slack = ROUNDOFF_ULPS * EPS * (merit.magnitude + trial.magnitude);
             if self.decrease(&merit, &trial, p.h) > ARMIJO * slope + slack {
-                return Ok(None);
+                return Ok(false);
             }
             merit = trial;
             self.accept_trial();
-            let correction = self.weighted_correction(p, norm);
+            let correction = self.correction_size(p, norm);
             // Not the residual's round-off floor: at k = 1e12 it allows 3e-3 m/s of a
             // stage's velocity, and the correction measures what the residual cannot.
             converged = stalled;
@@ -119,14 +207,14 @@ impl NewtonSolver {
                 None => converged |= correction <= bound,
                 Some(last) => {
                     let rho = correction / last;
-                    let left = (MAX_ITERATIONS - stats.newton_iterations as usize) as i32;
+                    let left = (MAX_ITERATIONS - iterations) as i32;
                     if rho >= DIVERGING {
-                        return Ok(None);
+                        return Ok(false);
                     }
                     let remaining = rho / (1.0 - rho) * correction;
                     converged |= remaining <= bound;
                     if !converged && remaining * rho.powi(left - 1) > bound {
-                        return Ok(None);
+                        return Ok(false);
                     }
                 }
             }
@@ -134,20 +222,36 @@ impl NewtonSolver {
         }
         stats.residual = self.residual_norm(p);
         stats.converged = true;
-        if self.options.estimate_error {
-            stats.error_estimate = Some(self.error_estimate(p, &mut stats)?);
+        let measure = matches!(norm, CorrectionNorm::Position) || self.options.estimate_error;
+        if measure {
+            let error = self.error_estimate(p, stats)?;
+            // (A NaN measurement fails too.)
+            let within = error <= bound;
+            if matches!(norm, CorrectionNorm::Position) && !within {
+                return Ok(false);
+            }
+            stats.error_estimate = Some(error);
         }
-        Ok(Some(stats))
+        Ok(true)
     }
 
-    /// The weighted RMS of the correction in `rhs` (see [`CorrectionNorm`]).
-    fn weighted_correction(&self, p: &StepProblem<'_>, norm: &CorrectionNorm) -> Real {
+    /// The size of the correction in `rhs` in `norm`.
+    fn correction_size(&self, p: &StepProblem<'_>, norm: &CorrectionNorm) -> Real {
+        let CorrectionNorm::Weighted {
+            rtol,
+            atol_position,
+            atol_velocity,
+            ..
+        } = *norm
+        else {
+            return p.dt * self.correction_norm();
+        };
         let mut sum = 0.0;
         for (k, &i) in self.blocks.free_particles.iter().enumerate() {
             let d = Vec3::new(self.rhs[3 * k], self.rhs[3 * k + 1], self.rhs[3 * k + 2]);
             for c in 0..3 {
-                let sx = norm.atol_position + norm.rtol * p.x[i][c].abs();
-                let sv = norm.atol_velocity + norm.rtol * p.v[i][c].abs();
+                let sx = atol_position + rtol * p.x[i][c].abs();
+                let sv = atol_velocity + rtol * p.v[i][c].abs();
                 sum += (p.dt * d[c] / sx).powi(2) + (d[c] / sv).powi(2);
             }
         }
@@ -192,18 +296,22 @@ mod tests {
             dt: h,
             step: 1,
         };
-        let norm = CorrectionNorm {
+        let bound = 1e-2;
+        let norm = CorrectionNorm::Weighted {
             rtol: 1e-6,
             atol_position: 1e-9,
             atol_velocity: 1e-9,
-            bound: 1e-2,
+            bound,
         };
         let mut solver = NewtonSolver::new(&scene, NewtonOptions::default());
-        let stats = solver.solve_simplified(&p, true, &norm).unwrap();
-        let stats = stats.expect("the simplified solve converges");
-        println!("{} iterations", stats.newton_iterations);
+        let solved = solver.solve_simplified(&p, &v, StartFactor::AtGuess, &norm);
+        let Some(Simplified::Solved(stats)) = solved.unwrap() else {
+            panic!("the simplified solve gave up");
+        };
+        println!("{} iterations", stats.simplified_iterations);
         assert_eq!(stats.factorizations, 1);
-        assert!((2..=MAX_ITERATIONS as u64).contains(&stats.newton_iterations));
+        assert!((2..=MAX_ITERATIONS as u64).contains(&stats.simplified_iterations));
+        assert_eq!(stats.newton_iterations, 0);
         let simplified = solver.velocity().to_vec();
         solver.set_options(NewtonOptions {
             position_tolerance: 0.0,
@@ -215,8 +323,8 @@ mod tests {
             let d = simplified[i] - solver.velocity()[i];
             solver.rhs[3 * k..3 * k + 3].copy_from_slice(d.as_slice());
         }
-        let difference = solver.weighted_correction(&p, &norm);
+        let difference = solver.correction_size(&p, &norm);
         println!("weighted difference {difference:.3e}");
-        assert!(difference > 0.0 && difference <= 2.0 * norm.bound);
+        assert!(difference > 0.0 && difference <= 2.0 * bound);
     }
 }
