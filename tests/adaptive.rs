@@ -392,3 +392,38 @@ mod events {
         }
     }
 }
+
+/// TR-BDF2's and KenCarp4's stages share one factorisation per attempt: on cloth-8 at
+/// k = 1e2 and 1e4 (rtol 1e-3, 0.2 s from rest) every stage is solved by simplified Newton
+/// on it, so the attempts (accepted and rejected) and the factorisations are as many, and no
+/// full Newton iteration is taken. The trajectory keeps the tolerance: every particle within
+/// rtol times the cloth's size (1 m) of KenCarp4 at rtol 1e-8 (measured: 1e-5 to 1.6e-4 m).
+#[cfg(feature = "implicit")]
+#[test]
+fn the_implicit_stages_share_one_factorisation_per_attempt() {
+    for k in [1e2, 1e4] {
+        let cloth = || mote::problems::cloth(8, k).unwrap();
+        let mut reference =
+            Simulation::with_boxed(cloth(), make("kencarp4", AdaptiveOptions::new(1e-8, 1e-11)));
+        reference.step(0.2).unwrap();
+        for name in ["trbdf2", "kencarp4"] {
+            let rtol = 1e-3;
+            let options = AdaptiveOptions::new(rtol, 1e-3 * rtol);
+            let mut sim = Simulation::with_boxed(cloth(), make(name, options));
+            let stats = sim.step(0.2).unwrap();
+            let attempts = stats.accepted_steps + stats.rejected_steps;
+            let error = (sim.state().positions().iter())
+                .zip(reference.state().positions())
+                .map(|(a, b)| (a - b).norm())
+                .fold(0.0, Real::max);
+            println!(
+                "{name} k = {k:e}: {attempts} attempts, {} factorisations, {} simplified \
+                 iterations, error {error:.2e} m",
+                stats.factorizations, stats.simplified_iterations
+            );
+            assert_eq!(stats.factorizations, attempts, "{name} k = {k:e}");
+            assert_eq!(stats.newton_iterations, 0, "{name} k = {k:e}");
+            assert!(error < rtol * 1.0, "{name} k = {k:e}: error {error:e} m");
+        }
+    }
+}

@@ -451,7 +451,7 @@ macro_rules! implicit {
 implicit!(
     PyBackwardEuler,
     "BackwardEuler",
-    "Backward Euler, M(v' - v) = dt f(x + dt v', v'), solved by Newton's method."
+    "Backward Euler, M(v' - v) = dt f(x + dt v', v'), solved by Newton's method (first by simplified Newton on the matrix the last step's error measurement factorised)."
 );
 implicit!(
     PyImplicitMidpoint,
@@ -691,7 +691,7 @@ macro_rules! adaptive_implicit {
 adaptive_implicit!(
     PyTrBdf2,
     "TrBdf2",
-    "TR-BDF2: an adaptive, L-stable, second-order implicit method for stiff scenes (two Newton solves per step, sharing backward Euler's sparse Cholesky); `rtol`, `atol` and `max_steps` as Tsit5, and the Newton `options` (their position tolerance an upper bound)."
+    "TR-BDF2: an adaptive, L-stable, second-order implicit method for stiff scenes (two Newton solves per step, sharing backward Euler's sparse Cholesky, by simplified Newton on one factorisation per step where that converges); `rtol`, `atol` and `max_steps` as Tsit5, and the Newton `options` (their position tolerance an upper bound)."
 );
 adaptive_implicit!(
     PyKenCarp4,
