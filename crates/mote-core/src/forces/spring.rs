@@ -2,8 +2,10 @@
 
 use crate::math::{Mat3, Real, Vec3, outer};
 
-/// A spring as stored in a scene, 32 bytes: endpoints and resolved parameters.
+/// A spring as stored in a scene, 32 bytes: endpoints and resolved parameters, in this order
+/// (the stencil sweep loads one as four `f64`, the endpoints' bits first).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub(crate) struct Link {
     a: u32,
     b: u32,

@@ -13,6 +13,7 @@ mod implicit;
 #[cfg(feature = "implicit")]
 mod newton;
 mod registry;
+mod stencil;
 mod sweep;
 
 pub use adaptive::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};

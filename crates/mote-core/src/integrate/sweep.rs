@@ -13,7 +13,8 @@
 //! external force, then the springs in their stored order. So a sweep gives exactly the
 //! forces of the plain loops.
 //!
-//! Scenes of fewer than [`SWEEP_MIN`] particles take the plain loops instead.
+//! Scenes of fewer than [`SWEEP_MIN`] particles take the plain loops instead, and scenes whose
+//! springs form a stencil (a cloth's grid) the four-lane sweep of [`super::stencil`].
 //!
 //! **Threads.** The particles are cut into blocks, one per thread, each at least a ring long. A block's springs whose upper
 //! endpoint lies in the next block ("outgoing", a few rows of a cloth) are evaluated first,
@@ -24,6 +25,7 @@
 
 use std::ops::Range;
 
+use super::stencil::Stencil;
 use crate::forces::spring::{Link, force as spring_force};
 use crate::math::{Real, Vec3};
 use crate::scene::{Layout, Scene};
@@ -37,7 +39,7 @@ pub(crate) const SWEEP_MIN: usize = 20_000;
 
 /// The external force on a particle of mass `m` moving at `v`: `m g - c_air v`.
 #[inline(always)]
-fn external(g: &Vec3, drag: Real, m: Real, v: &Vec3) -> Vec3 {
+pub(super) fn external(g: &Vec3, drag: Real, m: Real, v: &Vec3) -> Vec3 {
     if drag > 0.0 { g * m - v * drag } else { g * m }
 }
 
@@ -87,6 +89,8 @@ pub(crate) struct Sweep {
     halo: Vec<Option<Vec3>>,
     /// (particle, halo slot) of each outgoing spring, by block of the particle, sorted.
     incoming: Vec<(u32, u32)>,
+    /// The plan of a stencil sweep, which replaces the above where the springs form one.
+    stencil: Option<Stencil>,
 }
 
 impl Sweep {
@@ -109,6 +113,10 @@ impl Sweep {
             && links.windows(2).all(|w| w[0].a() <= w[1].a());
         if !self.usable {
             return false;
+        }
+        self.stencil = Stencil::plan(scene, threads);
+        if self.stencil.is_some() {
+            return true;
         }
         let reach = links.iter().map(|l| l.b() - l.a()).max().unwrap_or(0);
         let ring = (reach + 1).next_power_of_two().min(n.next_power_of_two());
@@ -157,6 +165,9 @@ impl Sweep {
     /// all particles; whether everything it wrote was finite.
     pub(crate) fn run<S: Sink>(&mut self, scene: &Scene, sink: S) -> bool {
         debug_assert!(self.usable && sink.positions().len() == scene.particle_count());
+        if let Some(stencil) = &mut self.stencil {
+            return stencil.run(scene, sink);
+        }
         let links = scene.links();
         {
             let (x, v) = (sink.positions(), sink.velocities());
