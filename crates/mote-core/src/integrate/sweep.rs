@@ -13,8 +13,9 @@
 //! external force, then the springs in their stored order. So a sweep gives exactly the
 //! forces of the plain loops.
 //!
-//! Scenes of fewer than [`SWEEP_MIN`] particles take the plain loops instead, and scenes whose
-//! springs form a stencil (a cloth's grid) the four-lane sweep of [`super::stencil`].
+//! Scenes whose springs form a stencil (a cloth's grid) take the four-lane sweep of
+//! [`super::stencil`] instead, at any size; other scenes of fewer than [`SWEEP_MIN`] particles
+//! take the plain loops.
 //!
 //! **Threads.** The particles are cut into blocks, one per thread, each at least a ring long. A block's springs whose upper
 //! endpoint lies in the next block ("outgoing", a few rows of a cloth) are evaluated first,
@@ -30,11 +31,13 @@ use crate::forces::spring::{Link, force as spring_force};
 use crate::math::{Real, Vec3};
 use crate::scene::{Layout, Scene};
 
-/// Particles below which the explicit methods take the plain loops instead of a sweep: while
-/// a scene's data stays in the core's caches the three simple loops run faster (cloth-32
-/// and cloth-100: 41 against 47 ns per particle-step), and from there the sweep runs faster
-/// on one thread and on several (cloth-316: 87 against 71 ns on one thread, 35 on two;
-/// `benches/explicit.rs`).
+/// Particles below which the explicit methods take the plain loops instead of the general
+/// sweep, and a stencil sweep runs on one thread: while a scene's data stays in the core's
+/// caches the three simple loops run faster than the general sweep (cloth-32 and cloth-100:
+/// 41 against 47 ns per particle-step), and from there the sweep runs faster on one thread
+/// and on several (cloth-316: 87 against 71 ns on one thread, 35 on two;
+/// `benches/explicit.rs`). A stencil sweep runs faster than the plain loops at every size
+/// (cloth-32: 61 against 77 ns, cloth-100: 51 against 72, one thread, 2026-12-21).
 pub(crate) const SWEEP_MIN: usize = 20_000;
 
 /// The external force on a particle of mass `m` moving at `v`: `m g - c_air v`.
@@ -108,15 +111,19 @@ impl Sweep {
         let links = scene.links();
         let n = scene.particle_count();
         self.usable = scene.force_count() == 0
-            && n >= SWEEP_MIN
             && links.iter().all(|l| l.a() < l.b())
             && links.windows(2).all(|w| w[0].a() <= w[1].a());
         if !self.usable {
             return false;
         }
+        let threads = if n >= SWEEP_MIN { threads } else { 1 };
         self.stencil = Stencil::plan(scene, threads);
         if self.stencil.is_some() {
             return true;
+        }
+        if n < SWEEP_MIN {
+            self.usable = false;
+            return false;
         }
         let reach = links.iter().map(|l| l.b() - l.a()).max().unwrap_or(0);
         let ring = (reach + 1).next_power_of_two().min(n.next_power_of_two());
