@@ -208,12 +208,6 @@ struct Plan<'a> {
     avx2: bool,
 }
 
-/// Lanes of a group: one value per particle.
-type Lanes<const W: usize> = [Real; W];
-
-/// The three components of a vector per lane.
-type Lanes3<const W: usize> = [Lanes<W>; 3];
-
 impl Plan<'_> {
     /// Sweeps `blocks` (consecutive) into `sink`, which covers their particles: halves in
     /// parallel. `halos` holds the halos of these blocks, and `before` the one of the block
@@ -315,17 +309,16 @@ impl Plan<'_> {
     ) {
         let Range { start: p0, end: p1 } = block.particles;
         while p < p1 {
-            s = self.group::<1, true, S>(p, p0, p1, s, ring, halo, sink);
+            s = self.particle(p, p0, p1, s, ring, halo, sink);
             p += 1;
         }
     }
 
-    /// One group of `W` particles from `p` (block `p0..p1`) whose first spring is `s`: their
-    /// springs evaluated into the rings, then their forces summed and handed to `sink`; the
-    /// first spring of the next group. With `TAIL`, springs leaving the block come from `halo`.
+    /// The particle `p` (block `p0..p1`) whose first spring is `s`: its springs evaluated
+    /// into the rings (those leaving the block taken from its `halo`), then its force summed
+    /// and handed to `sink`; the first spring of the next particle.
     #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn group<const W: usize, const TAIL: bool, S: Sink>(
+    fn particle<S: Sink>(
         &self,
         p: usize,
         p0: usize,
@@ -336,186 +329,55 @@ impl Plan<'_> {
         sink: &mut S,
     ) -> usize {
         let k = p - p0;
-        let q_count = self.offsets.len();
-        let masks: [u8; W] = std::array::from_fn(|t| self.masks[p + t]);
-        let mut first = [0usize; W];
+        let mut own = [None; MAX_OFFSETS];
         let mut next = s;
-        for t in 0..W {
-            first[t] = next;
-            next += masks[t].count_ones() as usize;
-        }
-        let (xa, va) = {
-            let (x, v) = (sink.positions(), sink.velocities());
-            (gather::<W>(x, k), gather::<W>(v, k))
-        };
-        let mut own = [[[0.0; W]; 3]; MAX_OFFSETS];
-        let mut has = [[false; W]; MAX_OFFSETS];
         for (q, &o) in self.offsets.iter().enumerate() {
-            let bit = 1u8 << q;
-            let (f, valid) = if TAIL && p + o >= p1 {
+            if self.masks[p] & (1 << q) != 0 {
                 // (A spring of the last block never leaves it: no halo is read there.)
-                let h = if masks[0] & bit != 0 {
-                    halo[(p + self.reach - p1) * q_count + q]
+                own[q] = if p + o >= p1 {
+                    halo[(p + self.reach - p1) * self.offsets.len() + q]
                 } else {
-                    None
+                    let (x, v) = (sink.positions(), sink.velocities());
+                    spring_force(&self.links[next], &x[k], &x[k + o], &v[k], &v[k + o])
                 };
-                let f = h.unwrap_or_else(Vec3::zeros);
-                let mut lanes = [[0.0; W]; 3];
-                let mut valid = [false; W];
-                for c in 0..3 {
-                    lanes[c][0] = f[c];
-                }
-                valid[0] = h.is_some();
-                (lanes, valid)
-            } else {
-                let mut hooke = [0.0; W];
-                let mut l = [0.0; W];
-                let mut damping = [0.0; W];
-                let mut present = [false; W];
-                for t in 0..W {
-                    if masks[t] & bit != 0 {
-                        let link =
-                            &self.links[first[t] + (masks[t] & (bit - 1)).count_ones() as usize];
-                        (hooke[t], l[t], damping[t], present[t]) =
-                            (link.hooke, link.l, link.c, true);
-                    }
-                }
-                let (x, v) = (sink.positions(), sink.velocities());
-                let (xb, vb) = (gather::<W>(x, k + o), gather::<W>(v, k + o));
-                let (f, ok) = springs(&hooke, &l, &damping, &xa, &xb, &va, &vb);
-                (f, std::array::from_fn(|t| ok[t] && present[t]))
-            };
-            for c in 0..3 {
-                let mut stored = [0.0; W];
-                for t in 0..W {
-                    stored[t] = if valid[t] { f[c][t] } else { 0.0 };
-                }
-                self.put_lanes(ring, q, c, p, &stored);
+                next += 1;
             }
-            own[q] = f;
-            has[q] = valid;
+            self.put(ring, q, p, &own[q].unwrap_or_else(Vec3::zeros));
         }
-        // The sums: the external force, the springs from below by decreasing offset (through
-        // the rings), then the particles' own by increasing offset.
-        let mut total = [[0.0; W]; 3];
-        {
-            let v = sink.velocities();
-            for t in 0..W {
-                let e = external(&self.gravity, self.drag, self.masses[p + t], &v[k + t]);
-                for c in 0..3 {
-                    total[c][t] = e[c];
-                }
-            }
-        }
+        // The external force, the springs from below by decreasing offset (through the
+        // rings), then the particle's own by increasing offset.
+        let mut total = external(
+            &self.gravity,
+            self.drag,
+            self.masses[p],
+            &sink.velocities()[k],
+        );
         let len = self.mask + 1 + LANES;
         for (q, &o) in self.offsets.iter().enumerate().rev() {
             let slot = p.wrapping_sub(o) & self.mask;
             for c in 0..3 {
-                let from = &ring[(q * 3 + c) * len + slot..][..W];
-                for t in 0..W {
-                    total[c][t] -= from[t];
-                }
+                total[c] -= ring[(q * 3 + c) * len + slot];
             }
         }
-        for q in 0..q_count {
-            for c in 0..3 {
-                for t in 0..W {
-                    if has[q][t] {
-                        total[c][t] += own[q][c][t];
-                    }
-                }
-            }
+        for f in own.iter().flatten() {
+            total += f;
         }
-        for t in 0..W {
-            sink.take(k + t, Vec3::new(total[0][t], total[1][t], total[2][t]));
-        }
+        sink.take(k, total);
         next
     }
 
-    /// Sets the slot of particle `a` in the rings of offset `q` to `f`.
+    /// Sets the slot of particle `a` in the rings of offset `q` to `f`, and its repeat.
     fn put(&self, ring: &mut [Real], q: usize, a: usize, f: &Vec3) {
-        for c in 0..3 {
-            self.put_lanes(ring, q, c, a, &[f[c]]);
-        }
-    }
-
-    /// Sets the slots of particles `a..a + W` (`a` a multiple of `W`) in the ring of offset `q`
-    /// and component `c` to `values`, and their repeats.
-    #[inline(always)]
-    fn put_lanes<const W: usize>(
-        &self,
-        ring: &mut [Real],
-        q: usize,
-        c: usize,
-        a: usize,
-        values: &[Real; W],
-    ) {
         let len = self.mask + 1 + LANES;
-        let ring = &mut ring[(q * 3 + c) * len..][..len];
         let slot = a & self.mask;
-        ring[slot..slot + W].copy_from_slice(values);
-        if slot < LANES {
-            ring[self.mask + 1 + slot..][..W].copy_from_slice(values);
-        }
-    }
-}
-
-/// The vectors `u[k..k + W]`, by component.
-#[inline(always)]
-fn gather<const W: usize>(u: &[Vec3], k: usize) -> Lanes3<W> {
-    let u = &u[k..k + W];
-    let mut lanes = [[0.0; W]; 3];
-    for t in 0..W {
         for c in 0..3 {
-            lanes[c][t] = u[t][c];
+            let ring = &mut ring[(q * 3 + c) * len..][..len];
+            ring[slot] = f[c];
+            if slot < LANES {
+                ring[self.mask + 1 + slot] = f[c];
+            }
         }
     }
-    lanes
-}
-
-/// `W` springs at once: the forces on their lower endpoints, and whether each has one (its
-/// endpoints do not coincide). Each lane does the operations of
-/// [`crate::forces::spring::force`], in its order, so it gives the same bits.
-#[inline(always)]
-fn springs<const W: usize>(
-    hooke: &Lanes<W>,
-    l: &Lanes<W>,
-    damping: &Lanes<W>,
-    xa: &Lanes3<W>,
-    xb: &Lanes3<W>,
-    va: &Lanes3<W>,
-    vb: &Lanes3<W>,
-) -> (Lanes3<W>, [bool; W]) {
-    let mut f = [[0.0; W]; 3];
-    let mut ok = [false; W];
-    for t in 0..W {
-        let d = [
-            xa[0][t] - xb[0][t],
-            xa[1][t] - xb[1][t],
-            xa[2][t] - xb[2][t],
-        ];
-        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        ok[t] = len > 0.0;
-        let inverse = 1.0 / len;
-        let u = [d[0] * inverse, d[1] * inverse, d[2] * inverse];
-        let tension = -hooke[t] * (len - l[t]);
-        let relative = [
-            va[0][t] - vb[0][t],
-            va[1][t] - vb[1][t],
-            va[2][t] - vb[2][t],
-        ];
-        let along = -damping[t] * (relative[0] * u[0] + relative[1] * u[1] + relative[2] * u[2]);
-        let damped = damping[t] > 0.0;
-        for c in 0..3 {
-            let elastic = u[c] * tension;
-            f[c][t] = if damped {
-                elastic + u[c] * along
-            } else {
-                elastic
-            };
-        }
-    }
-    (f, ok)
 }
 
 /// The four-lane group in AVX2.
@@ -588,7 +450,7 @@ mod avx2 {
     }
 
     impl Plan<'_> {
-        /// [`Plan::group`] for the four particles from `p` (block from `p0`, first spring
+        /// [`Plan::particle`] for the four particles from `p` (block from `p0`, first spring
         /// `s`), all of whose springs stay in the block: each lane does the scalar's
         /// operations in its order, so it gives the same bits.
         #[target_feature(enable = "avx2")]
@@ -715,7 +577,7 @@ mod avx2 {
                 }
                 has[q] = valid;
             }
-            // The sums, as in `Plan::group`.
+            // The sums, as in `Plan::particle`.
             let m = load(&self.masses[p..]);
             let g = self.gravity;
             let mut total: [__m256d; 3] =
