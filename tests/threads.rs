@@ -97,3 +97,33 @@ fn the_sweep_gives_the_bits_of_the_plain_loops() {
         );
     }
 }
+
+/// Small cloths on either side of the size from which a stencil scene takes the stencil
+/// sweep (cloth-14: 196 particles, plain loops; cloth-15: 225, the stencil sweep), stepped
+/// on a pool of their own, which a scene this small leaves for the calling thread: the bits
+/// of the plain loops on the global pool.
+#[test]
+fn small_cloths_give_the_bits_of_the_plain_loops_on_any_pool() {
+    for n in [14, 15] {
+        for (i, info) in INTEGRATORS.iter().enumerate().filter(|(_, i)| !i.implicit) {
+            let step = |scene: Scene, threads: Option<usize>| {
+                let mut sim = Simulation::with_boxed(scene, (INTEGRATORS[i].make)());
+                sim.set_stability_check(StabilityCheck::Ignore);
+                sim.set_threads(threads).unwrap();
+                sim.advance(5e-6, 20).unwrap();
+                bits(&sim)
+            };
+            let cloth = || mote::problems::cloth(n, 1e3).unwrap();
+            let mut plain = cloth();
+            plain.add_force(Nothing).unwrap();
+            let reference = step(plain, None);
+            for threads in [Some(1), Some(2)] {
+                assert!(
+                    step(cloth(), threads) == reference,
+                    "cloth-{n}, {}, {threads:?}",
+                    info.name
+                );
+            }
+        }
+    }
+}

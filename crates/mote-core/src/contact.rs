@@ -346,7 +346,7 @@ fn apply_friction(vt: &Vec3, mu: Real, dvn: Real) -> Vec3 {
 /// Particles from which the collision pass runs on the rayon threads, in chunks of
 /// [`CHUNK`] (each particle's response depends on it alone, so the result does not depend on
 /// the threads).
-const PARALLEL_MIN: usize = 20_000;
+pub(crate) const PARALLEL_MIN: usize = 20_000;
 
 /// Particles per parallel chunk of the collision pass.
 const CHUNK: usize = 4096;

@@ -197,7 +197,7 @@ impl Simulation {
         let controller = self.integrator.controller();
         let (scene, state, next) = (&self.scene, &self.state, &mut self.next);
         let integrator = &mut self.integrator;
-        let stats = match &self.pool {
+        let stats = match pool(&self.pool, scene) {
             Some(pool) => pool.install(|| integrator.step(scene, state, next, dt)),
             None => integrator.step(scene, state, next, dt),
         }?;
@@ -552,7 +552,7 @@ impl Simulation {
             let (scene, state, next) = (&self.scene, &self.state, &mut self.next);
             let integrator = &mut self.integrator;
             let at = pending.peek().copied();
-            let result = match &self.pool {
+            let result = match pool(&self.pool, scene) {
                 Some(pool) => pool.install(|| integrator.step_free(scene, state, next, t_end, at)),
                 None => integrator.step_free(scene, state, next, t_end, at),
             }
@@ -643,4 +643,27 @@ impl Simulation {
     pub fn momentum(&self) -> Vec3 {
         diagnostics::momentum(&self.scene, &self.state)
     }
+}
+
+/// Particles from which a pass of a step may run on threads: the explicit sweep's and the
+/// collision pass's thresholds.
+#[cfg(feature = "collision")]
+const THREADED_FROM: usize = if crate::integrate::SWEEP_MIN < crate::contact::PARALLEL_MIN {
+    crate::integrate::SWEEP_MIN
+} else {
+    crate::contact::PARALLEL_MIN
+};
+#[cfg(not(feature = "collision"))]
+const THREADED_FROM: usize = crate::integrate::SWEEP_MIN;
+
+/// The pool a step of `scene` runs in: the one set ([`Simulation::set_threads`]) if the scene
+/// is large enough for any pass to take threads, otherwise none, and the step runs on the
+/// calling thread with the same result. Handing a step to a pool and back costs about 10 us
+/// on this project's machine: twenty times a step of a two-particle oscillator.
+fn pool<'a>(
+    pool: &'a Option<std::sync::Arc<rayon::ThreadPool>>,
+    scene: &Scene,
+) -> Option<&'a rayon::ThreadPool> {
+    pool.as_deref()
+        .filter(|_| scene.particle_count() >= THREADED_FROM)
 }

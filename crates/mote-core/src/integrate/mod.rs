@@ -15,6 +15,7 @@ mod newton;
 mod registry;
 mod stencil;
 mod sweep;
+pub(crate) use sweep::SWEEP_MIN;
 
 pub use adaptive::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};
 #[cfg(feature = "implicit")]

@@ -14,8 +14,9 @@
 //! forces of the plain loops.
 //!
 //! Scenes whose springs form a stencil (a cloth's grid) take the four-lane sweep of
-//! [`super::stencil`] instead, at any size; other scenes of fewer than [`SWEEP_MIN`] particles
-//! take the plain loops.
+//! [`super::stencil`] instead, from [`STENCIL_MIN`] particles up; other scenes of fewer than
+//! [`SWEEP_MIN`] particles, and stencil scenes of fewer than [`STENCIL_MIN`], take the plain
+//! loops.
 //!
 //! **Threads.** The particles are cut into blocks, one per thread, each at least a ring long. A block's springs whose upper
 //! endpoint lies in the next block ("outgoing", a few rows of a cloth) are evaluated first,
@@ -36,9 +37,18 @@ use crate::scene::{Layout, Scene};
 /// caches the three simple loops run faster than the general sweep (cloth-32 and cloth-100:
 /// 41 against 47 ns per particle-step), and from there the sweep runs faster on one thread
 /// and on several (cloth-316: 87 against 71 ns on one thread, 35 on two;
-/// `benches/explicit.rs`). A stencil sweep runs faster than the plain loops at every size
-/// (cloth-32: 61 against 77 ns, cloth-100: 51 against 72, one thread, 2026-12-21).
+/// `benches/explicit.rs`). A stencil sweep runs faster than the plain loops from
+/// [`STENCIL_MIN`] particles up (cloth-32: 61 against 77 ns, cloth-100: 51 against 72, one
+/// thread, 2026-12-21).
 pub(crate) const SWEEP_MIN: usize = 20_000;
+
+/// Particles below which a scene whose springs form a stencil takes the plain loops too: the
+/// stencil sweep's fixed cost per pass (halos, rings, partial groups of four) outweighs its
+/// gain on the smallest scenes. Symplectic Euler on one thread, best of 5 (2026-12-21):
+/// cloth-12 (144 particles) 67 ns per particle-step against 60 with the plain loops, cloth-16
+/// (256) 57 against 62, cloth-32 54 against 68; a two-particle oscillator under RK4 ran 2.5
+/// to 3 times slower in the stencil sweep.
+pub(crate) const STENCIL_MIN: usize = 200;
 
 /// The external force on a particle of mass `m` moving at `v`: `m g - c_air v`.
 #[inline(always)]
@@ -117,7 +127,9 @@ impl Sweep {
             return false;
         }
         let threads = if n >= SWEEP_MIN { threads } else { 1 };
-        self.stencil = Stencil::plan(scene, threads);
+        if n >= STENCIL_MIN {
+            self.stencil = Stencil::plan(scene, threads);
+        }
         if self.stencil.is_some() {
             return true;
         }
