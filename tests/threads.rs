@@ -127,3 +127,39 @@ fn small_cloths_give_the_bits_of_the_plain_loops_on_any_pool() {
         }
     }
 }
+
+/// A swept cloth (cloth-15: the stencil sweep) whose only collider is a ground plane: its
+/// sink tests every particle it moves against the plane, and the collision pass runs only
+/// when one comes near. Just above the plane (some particles cross it in the first steps)
+/// and far above it (none does), every explicit method gives the bits of the plain loops
+/// followed by the whole collision pass.
+#[test]
+fn the_ground_plane_test_in_the_sweep_gives_the_bits_of_the_whole_pass() {
+    for (height, touches) in [(1.0 - 2e-8, true), (0.0, false)] {
+        for (i, info) in INTEGRATORS.iter().enumerate().filter(|(_, i)| !i.implicit) {
+            let step = |with_nothing: bool| {
+                let mut scene = mote::problems::cloth(15, 1e3).unwrap();
+                let ground = Shape::half_space(Vec3::y(), height).unwrap();
+                scene.add_collider(Collider::new(ground)).unwrap();
+                if with_nothing {
+                    scene.add_force(Nothing).unwrap();
+                }
+                let mut sim = Simulation::with_boxed(scene, (INTEGRATORS[i].make)());
+                sim.set_stability_check(StabilityCheck::Ignore);
+                let stats = sim.advance(5e-6, 20).unwrap();
+                (bits(&sim), stats.contacts > 0)
+            };
+            let (swept, contact) = step(false);
+            assert_eq!(
+                contact, touches,
+                "{}: contacts at height {height}",
+                info.name
+            );
+            assert!(
+                swept == step(true).0,
+                "{} at height {height}: not the bits of the plain loops and the whole pass",
+                info.name
+            );
+        }
+    }
+}

@@ -32,6 +32,8 @@ pub(crate) struct CollisionPass {
     /// Per collider: for a static half-space, its world outward normal and offset
     /// (`n . x <= offset` inside), cast analytically.
     planes: Vec<Option<(Vec3, Real)>>,
+    /// Every plane of `planes` when all colliders are static half-spaces, else none.
+    plane_list: Vec<(Vec3, Real)>,
     /// Kinematic or unbounded (half-space, …) colliders.
     always: Vec<usize>,
     /// Static bounded colliders and their world boxes.
@@ -110,16 +112,23 @@ impl CollisionPass {
         self.bvh = (self.bounded.len() > BVH_THRESHOLD)
             .then(|| Bvh::from_leaves(BvhBuildStrategy::Binned, &self.boxes));
         self.planes_only = self.planes.iter().all(Option::is_some);
+        self.plane_list = match self.planes_only {
+            true => self.planes.iter().flatten().copied().collect(),
+            false => Vec::new(),
+        };
+    }
+
+    /// The static half-spaces `(outward normal, offset)` when every collider is one: a
+    /// sweep can test its particles against them as it writes them ([`clear_of`]).
+    pub fn static_planes(&self) -> Option<&[(Vec3, Real)]> {
+        (self.planes_only && !self.plane_list.is_empty()).then_some(&self.plane_list[..])
     }
 
     /// Whether a particle of radius `r` moving from `x0` to `x1` stays on the outer side of
     /// every static half-space: then [`CollisionPass::cast`] finds no hit in any.
     #[inline(always)]
     fn clear_of_planes(&self, x0: &Vec3, x1: &Vec3, r: Real) -> bool {
-        self.planes
-            .iter()
-            .flatten()
-            .all(|(n, offset)| n.dot(x0) - offset - r >= 0.0 && n.dot(x1) - offset - r >= 0.0)
+        clear_of(&self.plane_list, x0, x1, r)
     }
 
     /// Calls `f` with every collider whose box meets `aabb`, and every kinematic or unbounded one.
@@ -341,6 +350,20 @@ fn apply_friction(vt: &Vec3, mu: Real, dvn: Real) -> Vec3 {
         return *vt;
     }
     vt * (1.0 - mu * dvn / speed).max(0.0)
+}
+
+/// Whether a particle of radius `r` moving from `x0` to `x1` stays on the outer side of
+/// every half-space of `planes` (`(outward normal, offset)`) at both ends: then a cast
+/// against any of them finds no hit.
+#[inline(always)]
+pub(crate) fn clear_of(planes: &[(Vec3, Real)], x0: &Vec3, x1: &Vec3, r: Real) -> bool {
+    // Without early exits: one plane is the common case, and the sweep calls this for every
+    // particle it moves.
+    let mut clear = true;
+    for (n, offset) in planes {
+        clear &= (n.dot(x0) - offset - r >= 0.0) & (n.dot(x1) - offset - r >= 0.0);
+    }
+    clear
 }
 
 /// Particles from which the collision pass runs on the rayon threads, in chunks of

@@ -462,6 +462,12 @@ impl Scene {
         self.own_radius.get(i).copied().flatten()
     }
 
+    /// Whether some particle has a collision radius of its own.
+    #[cfg(feature = "collision")]
+    pub(crate) fn has_own_radii(&self) -> bool {
+        !self.own_radius.is_empty()
+    }
+
     /// The collision radius of particle `i` \[m\] (0: a point).
     pub fn radius(&self, i: usize) -> Real {
         self.own_radius

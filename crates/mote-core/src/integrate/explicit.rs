@@ -9,7 +9,7 @@ use crate::stats::StepStats;
 
 use super::forces::{self, force_failure};
 use super::sweep::{Sink, Sweep};
-use super::{Integrator, Prepared, check_step, finish_step, finish_swept, next_stamp};
+use super::{Integrator, Prepared, Written, check_step, finish_step, finish_swept, next_stamp};
 
 /// Acceleration `f/m` from force and inverse mass; exactly zero for a pinned particle, even
 /// when the force on it has overflowed (so only free particles can report divergence).
@@ -76,9 +76,9 @@ impl Buffers {
         out.advance_from(state, dt);
         let mut stats = StepStats::explicit(1);
         if self.sweeps(scene) {
-            let sink = Update::new(scene, state, out, update);
-            let finite = self.sweep.run(scene, sink);
-            finish_swept(&self.prepared, scene, state, out, dt, &mut stats, finite)?;
+            let planes = self.prepared.sweep_planes(scene);
+            let written = sweep_update(&mut self.sweep, scene, state, out, planes, update);
+            finish_swept(&self.prepared, scene, state, out, dt, &mut stats, written)?;
             return Ok(stats);
         }
         let step = out.step();
@@ -97,7 +97,10 @@ impl Buffers {
 
 /// The sink of a one-evaluation update: from `(x, v)` and the acceleration, the particle's
 /// next position and velocity, written to `(xo, vo)`.
-struct Update<'a, U> {
+/// It also tests each moved particle against the static half-spaces `planes` (of radius
+/// `radius` \[m\]), so that the collision pass can be left out where none comes near.
+/// `PLANES` says whether there are half-spaces to test (the test is compiled out without).
+struct Update<'a, U, const PLANES: bool> {
     x: &'a [Vec3],
     v: &'a [Vec3],
     w: &'a [Real],
@@ -105,10 +108,19 @@ struct Update<'a, U> {
     vo: &'a mut [Vec3],
     update: U,
     finite: bool,
+    planes: &'a [(Vec3, Real)],
+    radius: Real,
+    clear: bool,
 }
 
-impl<'a, U> Update<'a, U> {
-    fn new(scene: &'a Scene, state: &'a State, out: &'a mut State, update: U) -> Self {
+impl<'a, U, const PLANES: bool> Update<'a, U, PLANES> {
+    fn new(
+        scene: &'a Scene,
+        state: &'a State,
+        out: &'a mut State,
+        planes: (&'a [(Vec3, Real)], Real),
+        update: U,
+    ) -> Self {
         let (xo, vo) = out.parts_mut();
         Update {
             x: state.positions(),
@@ -118,11 +130,17 @@ impl<'a, U> Update<'a, U> {
             vo,
             update,
             finite: true,
+            planes: planes.0,
+            radius: planes.1,
+            clear: !planes.0.is_empty(),
         }
     }
 }
 
-impl<U: Fn(&Vec3, &Vec3, Vec3) -> (Vec3, Vec3) + Copy + Send> Sink for Update<'_, U> {
+impl<U, const PLANES: bool> Sink for Update<'_, U, PLANES>
+where
+    U: Fn(&Vec3, &Vec3, Vec3) -> (Vec3, Vec3) + Copy + Send,
+{
     fn positions(&self) -> &[Vec3] {
         self.x
     }
@@ -133,6 +151,11 @@ impl<U: Fn(&Vec3, &Vec3, Vec3) -> (Vec3, Vec3) + Copy + Send> Sink for Update<'_
     fn take(&mut self, k: usize, f: Vec3) {
         let (x, v) = (self.update)(&self.x[k], &self.v[k], accel(&f, self.w[k]));
         self.finite &= finite_sum(&x, &v);
+        #[cfg(feature = "collision")]
+        if PLANES && self.clear && self.w[k] != 0.0 {
+            // A pinned particle does not move; the collision pass skips it too.
+            self.clear = crate::contact::clear_of(self.planes, &self.x[k], &x, self.radius);
+        }
         self.xo[k] = x;
         self.vo[k] = v;
     }
@@ -150,11 +173,43 @@ impl<U: Fn(&Vec3, &Vec3, Vec3) -> (Vec3, Vec3) + Copy + Send> Sink for Update<'_
             vo,
             update: self.update,
             finite: self.finite,
+            planes: self.planes,
+            radius: self.radius,
+            clear: self.clear,
         };
         (part(x, v, w, xo, vo), part(xx, vv, ww, xxo, vvo))
     }
     fn finite(&self) -> bool {
         self.finite
+    }
+    fn clear(&self) -> bool {
+        self.clear
+    }
+}
+
+/// Sweeps `scene` into an [`Update`] of `state` into `out` by `update`, testing the moved
+/// particles against `planes` (half-spaces and radius, [`Prepared::sweep_planes`]) if any.
+fn sweep_update<U>(
+    sweep: &mut Sweep,
+    scene: &Scene,
+    state: &State,
+    out: &mut State,
+    planes: (&[(Vec3, Real)], Real),
+    update: U,
+) -> Written
+where
+    U: Fn(&Vec3, &Vec3, Vec3) -> (Vec3, Vec3) + Copy + Send,
+{
+    if planes.0.is_empty() {
+        sweep.run(
+            scene,
+            Update::<_, false>::new(scene, state, out, planes, update),
+        )
+    } else {
+        sweep.run(
+            scene,
+            Update::<_, true>::new(scene, state, out, planes, update),
+        )
     }
 }
 
@@ -313,20 +368,31 @@ impl VelocityVerlet {
             (x + v * dt, v)
         };
         let w = scene.inverse_masses();
-        let finite = if self.buffers.sweeps(scene) {
+        let written = if self.buffers.sweeps(scene) {
             out.advance_from(state, dt);
-            if fresh {
-                let sink = Update::new(scene, state, out, kick_drift);
-                self.buffers.sweep.run(scene, sink);
+            // The positions are final after the drift: the test against the static
+            // half-spaces is made there.
+            let planes = self.buffers.prepared.sweep_planes(scene);
+            let clear = if fresh {
                 evaluations += 1;
-            } else {
+                let sweep = &mut self.buffers.sweep;
+                sweep_update(sweep, scene, state, out, planes, kick_drift).clear
+            } else if planes.0.is_empty() {
                 let (x, v) = (state.positions(), state.velocities());
                 let f = &self.buffers.f;
                 let (xo, vo) = out.parts_mut();
                 for i in 0..x.len() {
                     (xo[i], vo[i]) = kick_drift(&x[i], &v[i], accel(&f[i], w[i]));
                 }
-            }
+                false
+            } else {
+                let f = &self.buffers.f;
+                let mut sink = Update::<_, true>::new(scene, state, out, planes, kick_drift);
+                for (i, &fi) in f.iter().enumerate() {
+                    sink.take(i, fi);
+                }
+                sink.clear
+            };
             if reusable {
                 self.buffers.forces(scene);
             }
@@ -342,7 +408,10 @@ impl VelocityVerlet {
                 finite: true,
             };
             evaluations += 1;
-            sweep.run(scene, sink)
+            Written {
+                clear,
+                ..sweep.run(scene, sink)
+            }
         } else {
             let (x, v) = (state.positions(), state.velocities());
             let f = self.buffers.forces(scene);
@@ -361,13 +430,16 @@ impl VelocityVerlet {
             for i in 0..x.len() {
                 vo[i] += accel(&f[i], w[i]) * half;
             }
-            false
+            Written {
+                finite: false,
+                clear: false,
+            }
         };
         let mut stats = StepStats::explicit(evaluations);
         // The force at the end of the step is kept for the next one, unless a collision
         // moved the particles it was evaluated at.
         let prepared = &self.buffers.prepared;
-        if !finish_swept(prepared, scene, state, out, dt, &mut stats, finite)? {
+        if !finish_swept(prepared, scene, state, out, dt, &mut stats, written)? {
             out.stamp = next_stamp();
             self.cached = out.stamp;
         }
@@ -479,8 +551,12 @@ impl Rk4 {
             let mut finite = true;
             for k in 0..4 {
                 stage.stage = k;
-                finite = self.buffers.sweep.run(scene, stage.reborrow());
+                finite = self.buffers.sweep.run(scene, stage.reborrow()).finite;
             }
+            let written = Written {
+                finite,
+                clear: false,
+            };
             let mut stats = StepStats::explicit(4);
             finish_swept(
                 &self.buffers.prepared,
@@ -489,7 +565,7 @@ impl Rk4 {
                 out,
                 dt,
                 &mut stats,
-                finite,
+                written,
             )?;
             return Ok(stats);
         }

@@ -15,7 +15,7 @@ mod newton;
 mod registry;
 mod stencil;
 mod sweep;
-pub(crate) use sweep::SWEEP_MIN;
+pub(crate) use sweep::{SWEEP_MIN, Written};
 
 pub use adaptive::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};
 #[cfg(feature = "implicit")]
@@ -33,7 +33,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 #[cfg(feature = "collision")]
 use crate::contact::{self, CollisionPass};
 use crate::error::StepError;
-use crate::math::Real;
+use crate::math::{Real, Vec3};
 use crate::scene::{Layout, Scene};
 use crate::state::State;
 use crate::stats::StepStats;
@@ -153,6 +153,20 @@ pub(crate) struct Prepared {
 }
 
 impl Prepared {
+    /// The static half-spaces a sweep's sink tests the particles it moves against, and the
+    /// particles' radius \[m\]: where every collider is a static half-space and no particle
+    /// has a radius of its own (otherwise none: the collision pass tests them).
+    pub fn sweep_planes<'a>(&'a self, scene: &Scene) -> (&'a [(Vec3, Real)], Real) {
+        #[cfg(feature = "collision")]
+        if let Some(planes) = self.collisions.static_planes() {
+            if !scene.has_own_radii() {
+                return (planes, scene.particle_radius());
+            }
+        }
+        let _ = scene;
+        (&[], 0.0)
+    }
+
     /// Builds for `scene` unless already built for its layout; true when it did.
     pub fn prepare(&mut self, scene: &Scene) -> bool {
         if self.layout == Some(scene.layout()) {
@@ -178,11 +192,17 @@ pub(crate) fn finish_step(
     dt: Real,
     stats: &mut StepStats,
 ) -> Result<bool, StepError> {
-    finish_swept(prepared, scene, state, out, dt, stats, false)
+    let written = Written {
+        finite: false,
+        clear: false,
+    };
+    finish_swept(prepared, scene, state, out, dt, stats, written)
 }
 
-/// [`finish_step`] after a step that checked, as it wrote `out`, that every value is finite
-/// (`finite`): then `out` is not scanned again before the collision pass.
+/// [`finish_step`] after a sweep whose sink checked, as it wrote `out`, whether every value
+/// is finite (then `out` is not scanned again before the collision pass) and whether every
+/// particle stayed clear of the static half-spaces (then there is no collision pass: it
+/// would leave every particle as it is).
 pub(crate) fn finish_swept(
     prepared: &Prepared,
     scene: &Scene,
@@ -190,15 +210,17 @@ pub(crate) fn finish_swept(
     out: &mut State,
     dt: Real,
     stats: &mut StepStats,
-    finite: bool,
+    written: Written,
 ) -> Result<bool, StepError> {
-    if !finite {
+    if !written.finite {
         check_finite(out)?;
     }
     #[cfg(feature = "collision")]
     {
         let pass = &prepared.collisions;
-        let touched = !pass.is_empty() && contact::resolve(pass, scene, state, out, dt, stats);
+        let touched = !pass.is_empty()
+            && !written.clear
+            && contact::resolve(pass, scene, state, out, dt, stats);
         if touched {
             // The response cannot make a finite state non-finite (an extreme collider could).
             check_finite(out)?;
@@ -207,7 +229,7 @@ pub(crate) fn finish_swept(
     }
     #[cfg(not(feature = "collision"))]
     {
-        let _ = (prepared, scene, state, dt, stats);
+        let _ = (prepared, scene, state, dt, stats, written.clear);
         Ok(false)
     }
 }

@@ -30,7 +30,7 @@
 
 use std::ops::Range;
 
-use super::sweep::{Sink, external};
+use super::sweep::{Sink, Written, external};
 use crate::forces::spring::{Link, force as spring_force};
 use crate::math::{Real, Vec3};
 use crate::scene::Scene;
@@ -140,7 +140,7 @@ impl Stencil {
 
     /// Sweeps `scene` (planned) into `sink`, which covers all particles; whether everything
     /// it wrote was finite.
-    pub(super) fn run<S: Sink>(&mut self, scene: &Scene, sink: S) -> bool {
+    pub(super) fn run<S: Sink>(&mut self, scene: &Scene, sink: S) -> Written {
         debug_assert!(sink.positions().len() == scene.particle_count());
         let links = scene.links();
         let reach = self.reach();
@@ -219,7 +219,7 @@ impl Plan<'_> {
         halos: &[Vec<Option<Vec3>>],
         before: Option<&[Option<Vec3>]>,
         sink: S,
-    ) -> bool {
+    ) -> Written {
         if let [block] = blocks {
             return self.block(block, &mut rings[0], halos.first(), before, sink);
         }
@@ -240,7 +240,7 @@ impl Plan<'_> {
                 )
             },
         );
-        a && b
+        a.and(b)
     }
 
     /// Sweeps one block into `sink` (its particles, from index 0), with its own halo `halo`
@@ -252,7 +252,7 @@ impl Plan<'_> {
         halo: Option<&Vec<Option<Vec3>>>,
         before: Option<&[Option<Vec3>]>,
         mut sink: S,
-    ) -> bool {
+    ) -> Written {
         ring.fill(0.0);
         let p0 = block.particles.start;
         if let Some(before) = before {
@@ -268,10 +268,10 @@ impl Plan<'_> {
         if self.avx2 {
             // SAFETY: the processor runs AVX2 (`avx2()`), the only requirement of `lanes_avx2`.
             unsafe { self.lanes_avx2(block, ring, halo, &mut sink) };
-            return sink.finite();
+            return Written::of(&sink);
         }
         self.tail(block, p0, block.first_spring, ring, halo, &mut sink);
-        sink.finite()
+        Written::of(&sink)
     }
 
     /// Sweeps a block in groups of four particles while their springs stay inside it (in

@@ -13,6 +13,11 @@
 //! external force, then the springs in their stored order. So a sweep gives exactly the
 //! forces of the plain loops.
 //!
+//! **Colliders.** A sink may test each particle it moves against the scene's static
+//! half-spaces ([`Sink::clear`]); where every particle stayed clear of them, the step has no
+//! collision pass (it would change nothing). The one-evaluation methods and velocity Verlet
+//! do, where every collider is a static half-space.
+//!
 //! Scenes whose springs form a stencil (a cloth's grid) take the four-lane sweep of
 //! [`super::stencil`] instead, from [`STENCIL_MIN`] particles up; other scenes of fewer than
 //! [`SWEEP_MIN`] particles, and stencil scenes of fewer than [`STENCIL_MIN`], take the plain
@@ -71,6 +76,38 @@ pub(crate) trait Sink: Send + Sized {
     /// Whether every value it wrote was finite (false may be a false alarm: the caller then
     /// looks for the culprit).
     fn finite(&self) -> bool;
+    /// Whether every particle it moved stayed clear of the scene's static half-spaces at
+    /// both ends of its step (then the collision pass has nothing to do); false if it did
+    /// not test.
+    fn clear(&self) -> bool {
+        false
+    }
+}
+
+/// What a sweep's sink reports of the values it wrote (see [`Sink::finite`] and
+/// [`Sink::clear`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Written {
+    pub finite: bool,
+    pub clear: bool,
+}
+
+impl Written {
+    /// What `sink` reports.
+    pub(super) fn of<S: Sink>(sink: &S) -> Self {
+        Written {
+            finite: sink.finite(),
+            clear: sink.clear(),
+        }
+    }
+
+    /// Both blocks' reports together.
+    pub(super) fn and(self, other: Written) -> Self {
+        Written {
+            finite: self.finite && other.finite,
+            clear: self.clear && other.clear,
+        }
+    }
 }
 
 /// A block of the sweep: its particles, springs (stored indices) and halo slots.
@@ -181,8 +218,8 @@ impl Sweep {
     }
 
     /// Sweeps `scene` (prepared, usable): hands every particle's force to `sink`, which covers
-    /// all particles; whether everything it wrote was finite.
-    pub(crate) fn run<S: Sink>(&mut self, scene: &Scene, sink: S) -> bool {
+    /// all particles; what it reports of the values it wrote.
+    pub(crate) fn run<S: Sink>(&mut self, scene: &Scene, sink: S) -> Written {
         debug_assert!(self.usable && sink.positions().len() == scene.particle_count());
         if let Some(stencil) = &mut self.stencil {
             return stencil.run(scene, sink);
@@ -219,7 +256,7 @@ struct Shared<'a> {
 impl Shared<'_> {
     /// Sweeps `blocks` (consecutive) with their `rings` into `sink`, which covers their
     /// particles: halves in parallel.
-    fn blocks<S: Sink>(&self, blocks: &[Block], rings: &mut [Vec3], sink: S) -> bool {
+    fn blocks<S: Sink>(&self, blocks: &[Block], rings: &mut [Vec3], sink: S) -> Written {
         if let [block] = blocks {
             return self.block(block, rings, sink);
         }
@@ -231,11 +268,11 @@ impl Shared<'_> {
             || self.blocks(&blocks[..mid], low_rings, low),
             || self.blocks(&blocks[mid..], high_rings, high),
         );
-        a && b
+        a.and(b)
     }
 
     /// Sweeps one block into `sink` (its particles, from index 0).
-    fn block<S: Sink>(&self, block: &Block, ring: &mut [Vec3], mut sink: S) -> bool {
+    fn block<S: Sink>(&self, block: &Block, ring: &mut [Vec3], mut sink: S) -> Written {
         let (g, drag) = (self.scene.gravity(), self.scene.drag());
         let m = &self.scene.masses()[block.particles.clone()];
         let (p0, p1) = (block.particles.start, block.particles.end);
@@ -287,6 +324,6 @@ impl Shared<'_> {
                 ring[i & mask] = start(k + len, &sink.velocities()[k + len]);
             }
         }
-        sink.finite()
+        Written::of(&sink)
     }
 }
