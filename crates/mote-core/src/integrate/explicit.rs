@@ -547,16 +547,18 @@ impl Rk4 {
                 stage: 0,
                 dt,
                 finite: true,
-            };
-            let mut finite = true;
-            for k in 0..4 {
-                stage.stage = k;
-                finite = self.buffers.sweep.run(scene, stage.reborrow()).finite;
-            }
-            let written = Written {
-                finite,
+                planes: self.buffers.prepared.sweep_planes(scene),
                 clear: false,
             };
+            let mut written = Written {
+                finite: true,
+                clear: false,
+            };
+            for k in 0..4 {
+                stage.stage = k;
+                // The last stage's report: its values are the step's.
+                written = self.buffers.sweep.run(scene, stage.reborrow());
+            }
             let mut stats = StepStats::explicit(4);
             finish_swept(
                 &self.buffers.prepared,
@@ -629,6 +631,10 @@ struct Stage<'a> {
     stage: usize,
     dt: Real,
     finite: bool,
+    /// The static half-spaces and radius the last stage tests each particle against, as
+    /// [`Update`] does.
+    planes: (&'a [(Vec3, Real)], Real),
+    clear: bool,
 }
 
 impl Stage<'_> {
@@ -645,6 +651,8 @@ impl Stage<'_> {
             stage: self.stage,
             dt: self.dt,
             finite: true,
+            planes: self.planes,
+            clear: !self.planes.0.is_empty(),
         }
     }
 }
@@ -681,6 +689,11 @@ impl Sink for Stage<'_> {
             self.xo[k] = self.x[k] + self.xo[k] * sixth;
             self.vo[k] = self.v[k] + self.vo[k] * sixth;
             self.finite &= finite_sum(&self.xo[k], &self.vo[k]);
+            #[cfg(feature = "collision")]
+            if self.clear && self.w[k] != 0.0 {
+                let (planes, r) = self.planes;
+                self.clear = crate::contact::clear_of(planes, &self.x[k], &self.xo[k], r);
+            }
         }
     }
     fn split_at(self, k: usize) -> (Self, Self) {
@@ -692,6 +705,7 @@ impl Sink for Stage<'_> {
         let (xo, xxo) = self.xo.split_at_mut(k);
         let (vo, vvo) = self.vo.split_at_mut(k);
         let (stage, dt, finite) = (self.stage, self.dt, self.finite);
+        let (planes, clear) = (self.planes, self.clear);
         (
             Stage {
                 x,
@@ -704,6 +718,8 @@ impl Sink for Stage<'_> {
                 stage,
                 dt,
                 finite,
+                planes,
+                clear,
             },
             Stage {
                 x: xx,
@@ -716,10 +732,15 @@ impl Sink for Stage<'_> {
                 stage,
                 dt,
                 finite,
+                planes,
+                clear,
             },
         )
     }
     fn finite(&self) -> bool {
         self.finite
+    }
+    fn clear(&self) -> bool {
+        self.clear
     }
 }

@@ -15,7 +15,7 @@
 //!
 //! **Colliders.** A sink may test each particle it moves against the scene's static
 //! half-spaces ([`Sink::clear`]); where every particle stayed clear of them, the step has no
-//! collision pass (it would change nothing). The one-evaluation methods and velocity Verlet
+//! collision pass (it would change nothing). The sinks of the explicit fixed-step methods
 //! do, where every collider is a static half-space.
 //!
 //! Scenes whose springs form a stencil (a cloth's grid) take the four-lane sweep of
