@@ -267,7 +267,8 @@ impl Simulation {
 
     /// Runs the steps on `threads` threads of their own (`None`: rayon's global pool, sized
     /// by `RAYON_NUM_THREADS` or the cores). The results are the same, bit for bit, for any
-    /// number of threads; scenes of fewer than 20,000 particles step on one thread anyway.
+    /// number of threads; scenes of fewer than 20,000 particles step on one thread anyway, the
+    /// calling one.
     ///
     /// ```
     /// use mote_core::{Simulation, SymplecticEuler, problems};
