@@ -121,7 +121,7 @@ impl CollisionPass {
     /// The static half-spaces `(outward normal, offset)` when every collider is one: a
     /// sweep can test its particles against them as it writes them ([`clear_of`]).
     pub fn static_planes(&self) -> Option<&[(Vec3, Real)]> {
-        (self.planes_only && !self.plane_list.is_empty()).then_some(&self.plane_list[..])
+        (!self.plane_list.is_empty()).then_some(&self.plane_list[..])
     }
 
     /// Whether a particle of radius `r` moving from `x0` to `x1` stays on the outer side of

@@ -8,7 +8,7 @@ use crate::state::State;
 use crate::stats::StepStats;
 
 use super::forces::{self, force_failure};
-use super::sweep::{Sink, Sweep};
+use super::sweep::{Planes, Sink, Sweep};
 use super::{Integrator, Prepared, Written, check_step, finish_step, finish_swept, next_stamp};
 
 /// Acceleration `f/m` from force and inverse mass; exactly zero for a pinned particle, even
@@ -97,8 +97,8 @@ impl Buffers {
 
 /// The sink of a one-evaluation update: from `(x, v)` and the acceleration, the particle's
 /// next position and velocity, written to `(xo, vo)`.
-/// It also tests each moved particle against the static half-spaces `planes` (of radius
-/// `radius` \[m\]), so that the collision pass can be left out where none comes near.
+/// It also tests each moved particle against the static half-spaces `planes`, so that the
+/// collision pass can be left out where none comes near.
 /// `PLANES` says whether there are half-spaces to test (the test is compiled out without).
 struct Update<'a, U, const PLANES: bool> {
     x: &'a [Vec3],
@@ -108,8 +108,7 @@ struct Update<'a, U, const PLANES: bool> {
     vo: &'a mut [Vec3],
     update: U,
     finite: bool,
-    planes: &'a [(Vec3, Real)],
-    radius: Real,
+    planes: Planes<'a>,
     clear: bool,
 }
 
@@ -118,7 +117,7 @@ impl<'a, U, const PLANES: bool> Update<'a, U, PLANES> {
         scene: &'a Scene,
         state: &'a State,
         out: &'a mut State,
-        planes: (&'a [(Vec3, Real)], Real),
+        planes: Planes<'a>,
         update: U,
     ) -> Self {
         let (xo, vo) = out.parts_mut();
@@ -130,9 +129,8 @@ impl<'a, U, const PLANES: bool> Update<'a, U, PLANES> {
             vo,
             update,
             finite: true,
-            planes: planes.0,
-            radius: planes.1,
-            clear: !planes.0.is_empty(),
+            planes,
+            clear: !planes.is_empty(),
         }
     }
 }
@@ -152,9 +150,8 @@ where
         let (x, v) = (self.update)(&self.x[k], &self.v[k], accel(&f, self.w[k]));
         self.finite &= finite_sum(&x, &v);
         #[cfg(feature = "collision")]
-        if PLANES && self.clear && self.w[k] != 0.0 {
-            // A pinned particle does not move; the collision pass skips it too.
-            self.clear = crate::contact::clear_of(self.planes, &self.x[k], &x, self.radius);
+        if PLANES && self.clear {
+            self.clear = self.planes.keep_clear(self.w[k], &self.x[k], &x);
         }
         self.xo[k] = x;
         self.vo[k] = v;
@@ -174,7 +171,6 @@ where
             update: self.update,
             finite: self.finite,
             planes: self.planes,
-            radius: self.radius,
             clear: self.clear,
         };
         (part(x, v, w, xo, vo), part(xx, vv, ww, xxo, vvo))
@@ -194,13 +190,13 @@ fn sweep_update<U>(
     scene: &Scene,
     state: &State,
     out: &mut State,
-    planes: (&[(Vec3, Real)], Real),
+    planes: Planes<'_>,
     update: U,
 ) -> Written
 where
     U: Fn(&Vec3, &Vec3, Vec3) -> (Vec3, Vec3) + Copy + Send,
 {
-    if planes.0.is_empty() {
+    if planes.is_empty() {
         sweep.run(
             scene,
             Update::<_, false>::new(scene, state, out, planes, update),
@@ -377,7 +373,7 @@ impl VelocityVerlet {
                 evaluations += 1;
                 let sweep = &mut self.buffers.sweep;
                 sweep_update(sweep, scene, state, out, planes, kick_drift).clear
-            } else if planes.0.is_empty() {
+            } else if planes.is_empty() {
                 let (x, v) = (state.positions(), state.velocities());
                 let f = &self.buffers.f;
                 let (xo, vo) = out.parts_mut();
@@ -633,7 +629,7 @@ struct Stage<'a> {
     finite: bool,
     /// The static half-spaces and radius the last stage tests each particle against, as
     /// [`Update`] does.
-    planes: (&'a [(Vec3, Real)], Real),
+    planes: Planes<'a>,
     clear: bool,
 }
 
@@ -652,7 +648,7 @@ impl Stage<'_> {
             dt: self.dt,
             finite: true,
             planes: self.planes,
-            clear: !self.planes.0.is_empty(),
+            clear: !self.planes.is_empty(),
         }
     }
 }
@@ -690,9 +686,8 @@ impl Sink for Stage<'_> {
             self.vo[k] = self.v[k] + self.vo[k] * sixth;
             self.finite &= finite_sum(&self.xo[k], &self.vo[k]);
             #[cfg(feature = "collision")]
-            if self.clear && self.w[k] != 0.0 {
-                let (planes, r) = self.planes;
-                self.clear = crate::contact::clear_of(planes, &self.x[k], &self.xo[k], r);
+            if self.clear {
+                self.clear = self.planes.keep_clear(self.w[k], &self.x[k], &self.xo[k]);
             }
         }
     }

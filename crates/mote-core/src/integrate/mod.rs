@@ -15,7 +15,7 @@ mod newton;
 mod registry;
 mod stencil;
 mod sweep;
-pub(crate) use sweep::{SWEEP_MIN, Written};
+pub(crate) use sweep::{Planes, SWEEP_MIN, Written};
 
 pub use adaptive::{AdaptiveOptions, ControllerState, Dop853, Tolerance, Tsit5};
 #[cfg(feature = "implicit")]
@@ -33,7 +33,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 #[cfg(feature = "collision")]
 use crate::contact::{self, CollisionPass};
 use crate::error::StepError;
-use crate::math::{Real, Vec3};
+use crate::math::Real;
 use crate::scene::{Layout, Scene};
 use crate::state::State;
 use crate::stats::StepStats;
@@ -156,15 +156,16 @@ impl Prepared {
     /// The static half-spaces a sweep's sink tests the particles it moves against, and the
     /// particles' radius \[m\]: where every collider is a static half-space and no particle
     /// has a radius of its own (otherwise none: the collision pass tests them).
-    pub fn sweep_planes<'a>(&'a self, scene: &Scene) -> (&'a [(Vec3, Real)], Real) {
+    pub fn sweep_planes(&self, scene: &Scene) -> Planes<'_> {
         #[cfg(feature = "collision")]
         if let Some(planes) = self.collisions.static_planes() {
             if !scene.has_own_radii() {
-                return (planes, scene.particle_radius());
+                let radius = scene.particle_radius();
+                return Planes { planes, radius };
             }
         }
         let _ = scene;
-        (&[], 0.0)
+        Planes::default()
     }
 
     /// Builds for `scene` unless already built for its layout; true when it did.

@@ -84,6 +84,32 @@ pub(crate) trait Sink: Send + Sized {
     }
 }
 
+/// The static half-spaces `(outward normal, offset)` a sink tests the particles it moves
+/// against, and the particles' radius \[m\] ([`Prepared::sweep_planes`](super::Prepared)); none
+/// where the collision pass must test them itself.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Planes<'a> {
+    pub planes: &'a [(Vec3, Real)],
+    // Without collisions there are no planes, and nothing reads it.
+    #[cfg_attr(not(feature = "collision"), allow(dead_code))]
+    pub radius: Real,
+}
+
+impl Planes<'_> {
+    /// Whether there is nothing to test.
+    pub fn is_empty(&self) -> bool {
+        self.planes.is_empty()
+    }
+
+    /// Whether a particle of inverse mass `w` moving from `x0` to `x1` stays clear of every
+    /// plane at both ends; a pinned one (`w = 0`) does not move, and the pass skips it too.
+    #[cfg(feature = "collision")]
+    #[inline(always)]
+    pub fn keep_clear(&self, w: Real, x0: &Vec3, x1: &Vec3) -> bool {
+        w == 0.0 || crate::contact::clear_of(self.planes, x0, x1, self.radius)
+    }
+}
+
 /// What a sweep's sink reports of the values it wrote (see [`Sink::finite`] and
 /// [`Sink::clear`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
