@@ -384,6 +384,7 @@ impl Plan<'_> {
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use std::arch::x86_64::*;
+    use std::mem::MaybeUninit;
 
     use super::{LANES, MAX_OFFSETS, Plan, Sink};
     use crate::forces::spring::Link;
@@ -395,14 +396,16 @@ mod avx2 {
     // `load3` reads four vectors as twelve consecutive `f64`.
     const _: () = assert!(std::mem::size_of::<Vec3>() == 3 * std::mem::size_of::<Real>());
 
-    /// The vectors `u[k..k + 4]`, by component.
+    /// The four vectors from `u`, by component.
+    ///
+    /// # Safety
+    /// `u` points to four vectors (twelve `f64`) of one slice.
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn load3(u: &[Vec3], k: usize) -> [__m256d; 3] {
-        let u = &u[k..k + 4];
-        let p = u.as_ptr().cast::<Real>();
-        // SAFETY: `u` is four vectors of three `f64` each, contiguous (nalgebra's storage is a
-        // `repr(C)` array, and the size is asserted above): twelve `f64` from `p`.
+    unsafe fn load3(u: *const Vec3) -> [__m256d; 3] {
+        let p = u.cast::<Real>();
+        // SAFETY: the caller's promise; nalgebra's storage is a `repr(C)` array of three
+        // `f64` (the size is asserted above).
         let (m0, m1, m2) = unsafe {
             (
                 _mm256_loadu_pd(p),
@@ -432,12 +435,15 @@ mod avx2 {
     }
 
     /// A spring's row: its endpoints' bits, `k/l`, `l`, `c`.
+    ///
+    /// # Safety
+    /// `link` points to a spring.
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn load_link(link: &Link) -> __m256d {
+    unsafe fn load_link(link: *const Link) -> __m256d {
         const _: () = assert!(std::mem::size_of::<Link>() == 4 * std::mem::size_of::<Real>());
         // SAFETY: `Link` is `repr(C)`: two `u32` then three `f64`, 32 bytes.
-        unsafe { _mm256_loadu_pd(std::ptr::from_ref(link).cast::<Real>()) }
+        unsafe { _mm256_loadu_pd(link.cast::<Real>()) }
     }
 
     /// Stores four values at a slice's start.
@@ -464,39 +470,64 @@ mod avx2 {
             sink: &mut S,
         ) -> usize {
             let k = p - p0;
+            let q_count = self.offsets.len();
+            let len = self.mask + 1 + LANES;
+            // Every index below stays inside these bounds: the group's partners are in the
+            // block (the caller stops a reach before its end), its springs are stored from
+            // `s`, and a ring read or written at a slot `<= mask` reads four slots.
+            let (x, v) = (sink.positions(), sink.velocities());
+            assert!(k + self.reach + LANES <= x.len() && x.len() == v.len());
+            assert!(p + LANES <= self.masks.len() && p + LANES <= self.masses.len());
+            assert!(ring.len() >= q_count * 3 * len);
+            let masks: [u8; LANES] = std::array::from_fn(|t| self.masks[p + t]);
+            // Four particles with every spring of the stencil: theirs are a stencil apart.
+            let regular = masks.iter().all(|&m| m == self.full);
+            let mut first = [0usize; LANES];
+            let next = if regular {
+                s + LANES * q_count
+            } else {
+                let mut next = s;
+                for t in 0..LANES {
+                    first[t] = next;
+                    next += masks[t].count_ones() as usize;
+                }
+                next
+            };
+            assert!(next <= self.links.len());
             // The springs of a group some way ahead, from memory into the cache: the hardware's
             // prefetcher alone leaves this stream stalling.
             let ahead = s + PREFETCH_SPRINGS;
             if ahead + 2 * LANES * MAX_OFFSETS <= self.links.len() {
                 let row = std::ptr::from_ref(&self.links[ahead]).cast::<i8>();
-                for line in 0..(self.offsets.len() * LANES).div_ceil(2) {
+                for line in 0..(q_count * LANES).div_ceil(2) {
                     // SAFETY: a prefetch reads nothing; the address is inside `links` (checked).
                     unsafe { _mm_prefetch::<_MM_HINT_T0>(row.add(64 * line)) };
                 }
             }
-            let masks = &self.masks[p..p + LANES];
-            let mut first = [0usize; LANES];
-            let mut next = s;
-            for t in 0..LANES {
-                first[t] = next;
-                next += masks[t].count_ones() as usize;
-            }
-            let (xa, va) = (load3(sink.positions(), k), load3(sink.velocities(), k));
-            let q_count = self.offsets.len();
-            // Four particles with every spring of the stencil: theirs are a stencil apart.
-            let regular = masks.iter().all(|&m| m == self.full);
+            // SAFETY (for every `add` below): within the bounds asserted above.
+            let (xp, vp) = unsafe { (x.as_ptr().add(k), v.as_ptr().add(k)) };
+            let links = self.links.as_ptr();
+            let rp = ring.as_mut_ptr();
+            // SAFETY: particles `k..k + 4` (asserted).
+            let (xa, va) = unsafe { (load3(xp), load3(vp)) };
             let all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
             let zero = _mm256_setzero_pd();
             let sign = _mm256_set1_pd(-0.0);
-            let len = self.mask + 1 + LANES;
             let slot = p & self.mask;
-            let mut own = [[zero; 3]; MAX_OFFSETS];
-            let mut has = [zero; MAX_OFFSETS];
+            // The group's slots are a multiple of four: only the first repeats.
+            let repeat = slot == 0;
+            // The forces of the group's own springs, and the lanes that have one, for the
+            // offsets `..q_count` (left unset beyond: a zeroed array cost a call to `memset`
+            // per group).
+            let mut own = [[MaybeUninit::<__m256d>::uninit(); 3]; MAX_OFFSETS];
+            let mut has = [MaybeUninit::<__m256d>::uninit(); MAX_OFFSETS];
             for (q, &o) in self.offsets.iter().enumerate() {
                 let (hooke, l, damping, present) = if regular {
                     // Four rows [endpoints, k/l, l, c] a stencil apart, transposed.
-                    let r: [__m256d; LANES] =
-                        std::array::from_fn(|t| load_link(&self.links[s + t * q_count + q]));
+                    // SAFETY: springs `s..next` (asserted), `next = s + 4 q_count` here.
+                    let r: [__m256d; LANES] = std::array::from_fn(|t| unsafe {
+                        load_link(links.add(s + t * q_count + q))
+                    });
                     let (t0, t1) = (
                         _mm256_unpacklo_pd(r[0], r[1]),
                         _mm256_unpackhi_pd(r[0], r[1]),
@@ -527,8 +558,8 @@ mod avx2 {
                     }
                     (load(&hooke), load(&l), load(&damping), load(&present))
                 };
-                let xb = load3(sink.positions(), k + o);
-                let vb = load3(sink.velocities(), k + o);
+                // SAFETY: `k + o + 4 <= k + reach + 4` particles (asserted).
+                let (xb, vb) = unsafe { (load3(xp.add(o)), load3(vp.add(o))) };
                 let d = [
                     _mm256_sub_pd(xa[0], xb[0]),
                     _mm256_sub_pd(xa[1], xb[1]),
@@ -567,15 +598,19 @@ mod avx2 {
                         _mm256_add_pd(elastic, _mm256_mul_pd(u[c], along)),
                         damped,
                     );
-                    own[q][c] = f;
+                    own[q][c] = MaybeUninit::new(f);
                     let stored = _mm256_and_pd(f, valid);
                     let base = (q * 3 + c) * len;
-                    store(&mut ring[base + slot..], stored);
-                    if slot < LANES {
-                        store(&mut ring[base + self.mask + 1 + slot..], stored);
+                    // SAFETY: the ring holds `q_count * 3 * len` values (asserted) and
+                    // `slot + 4 <= len`, `mask + 1 + 4 = len`.
+                    unsafe {
+                        _mm256_storeu_pd(rp.add(base + slot), stored);
+                        if repeat {
+                            _mm256_storeu_pd(rp.add(base + self.mask + 1), stored);
+                        }
                     }
                 }
-                has[q] = valid;
+                has[q] = MaybeUninit::new(valid);
             }
             // The sums, as in `Plan::particle`.
             let m = load(&self.masses[p..]);
@@ -591,14 +626,16 @@ mod avx2 {
             for (q, &o) in self.offsets.iter().enumerate().rev() {
                 let from = p.wrapping_sub(o) & self.mask;
                 for c in 0..3 {
-                    let incoming = load(&ring[(q * 3 + c) * len + from..]);
+                    // SAFETY: as for the stores, `from <= mask`.
+                    let incoming = unsafe { _mm256_loadu_pd(rp.add((q * 3 + c) * len + from)) };
                     total[c] = _mm256_sub_pd(total[c], incoming);
                 }
             }
-            for q in 0..self.offsets.len() {
+            for q in 0..q_count {
+                // SAFETY: set for every offset `q < q_count` above.
+                let (own, has) = unsafe { (own[q].map(|f| f.assume_init()), has[q].assume_init()) };
                 for c in 0..3 {
-                    total[c] =
-                        _mm256_blendv_pd(total[c], _mm256_add_pd(total[c], own[q][c]), has[q]);
+                    total[c] = _mm256_blendv_pd(total[c], _mm256_add_pd(total[c], own[c]), has);
                 }
             }
             let mut out = [[0.0; LANES]; 3];
