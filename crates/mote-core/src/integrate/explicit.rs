@@ -8,7 +8,7 @@ use crate::state::State;
 use crate::stats::StepStats;
 
 use super::forces::{self, force_failure};
-use super::sweep::{Planes, Sink, Sweep};
+use super::sweep::{Planes, Sink, Sweep, by_particle};
 use super::{Integrator, Prepared, Written, check_step, finish_step, finish_swept, next_stamp};
 
 /// Acceleration `f/m` from force and inverse mass; exactly zero for a pinned particle, even
@@ -155,6 +155,26 @@ where
         }
         self.xo[k] = x;
         self.vo[k] = v;
+    }
+    #[inline(always)]
+    fn take4(&mut self, k: usize, f: &[[Real; 4]; 3]) {
+        // Four takes on the window `k..k + 4`, its bounds checked once.
+        let r = k..k + 4;
+        let mut window = Update::<_, PLANES> {
+            x: &self.x[r.clone()],
+            v: &self.v[r.clone()],
+            w: &self.w[r.clone()],
+            xo: &mut self.xo[r.clone()],
+            vo: &mut self.vo[r],
+            update: self.update,
+            finite: self.finite,
+            planes: self.planes,
+            clear: self.clear,
+        };
+        for (t, f) in by_particle(f).into_iter().enumerate() {
+            window.take(t, f);
+        }
+        (self.finite, self.clear) = (window.finite, window.clear);
     }
     fn split_at(self, k: usize) -> (Self, Self) {
         let (x, xx) = self.x.split_at(k);
@@ -469,6 +489,23 @@ impl Sink for Kick<'_> {
             store[k] = f;
         }
     }
+    #[inline(always)]
+    fn take4(&mut self, k: usize, f: &[[Real; 4]; 3]) {
+        // Four takes on the window `k..k + 4`, its bounds checked once.
+        let r = k..k + 4;
+        let mut window = Kick {
+            x: &self.x[r.clone()],
+            v: &mut self.v[r.clone()],
+            w: &self.w[r.clone()],
+            half: self.half,
+            store: self.store.as_deref_mut().map(|store| &mut store[r]),
+            finite: self.finite,
+        };
+        for (t, f) in by_particle(f).into_iter().enumerate() {
+            window.take(t, f);
+        }
+        self.finite = window.finite;
+    }
     fn split_at(self, k: usize) -> (Self, Self) {
         let (x, xx) = self.x.split_at(k);
         let (v, vv) = self.v.split_at_mut(k);
@@ -690,6 +727,29 @@ impl Sink for Stage<'_> {
                 self.clear = self.planes.keep_clear(self.w[k], &self.x[k], &self.xo[k]);
             }
         }
+    }
+    #[inline(always)]
+    fn take4(&mut self, k: usize, f: &[[Real; 4]; 3]) {
+        // Four takes on the window `k..k + 4`, its bounds checked once.
+        let r = k..k + 4;
+        let mut window = Stage {
+            x: &self.x[r.clone()],
+            v: &self.v[r.clone()],
+            xs: &mut self.xs[r.clone()],
+            vs: &mut self.vs[r.clone()],
+            w: &self.w[r.clone()],
+            xo: &mut self.xo[r.clone()],
+            vo: &mut self.vo[r],
+            stage: self.stage,
+            dt: self.dt,
+            finite: self.finite,
+            planes: self.planes,
+            clear: self.clear,
+        };
+        for (t, f) in by_particle(f).into_iter().enumerate() {
+            window.take(t, f);
+        }
+        (self.finite, self.clear) = (window.finite, window.clear);
     }
     fn split_at(self, k: usize) -> (Self, Self) {
         let (x, xx) = self.x.split_at(k);

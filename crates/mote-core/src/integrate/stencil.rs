@@ -642,9 +642,7 @@ mod avx2 {
             for c in 0..3 {
                 store(&mut out[c], total[c]);
             }
-            for t in 0..LANES {
-                sink.take(k + t, Vec3::new(out[0][t], out[1][t], out[2][t]));
-            }
+            sink.take4(k, &out);
             next
         }
     }

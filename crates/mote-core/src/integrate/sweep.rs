@@ -61,6 +61,12 @@ pub(super) fn external(g: &Vec3, drag: Real, m: Real, v: &Vec3) -> Vec3 {
     if drag > 0.0 { g * m - v * drag } else { g * m }
 }
 
+/// Four particles' forces given by component (`f[c][t]`), by particle.
+#[inline(always)]
+pub(super) fn by_particle(f: &[[Real; 4]; 3]) -> [Vec3; 4] {
+    std::array::from_fn(|t| Vec3::new(f[0][t], f[1][t], f[2][t]))
+}
+
 /// What a sweep hands each particle's force to: an integrator's update of one block of
 /// particles, holding the positions and velocities the forces are taken at.
 pub(crate) trait Sink: Send + Sized {
@@ -71,6 +77,14 @@ pub(crate) trait Sink: Send + Sized {
     /// The complete force \[N\] on the block's particle `k`. After this the sweep reads
     /// neither its position nor its velocity again, so the sink may overwrite them.
     fn take(&mut self, k: usize, f: Vec3);
+    /// The complete forces \[N\] on the block's particles `k..k + 4`, by component (`f[c][t]`
+    /// is component `c` of particle `k + t`'s): the same as four [`Sink::take`]s in order.
+    #[inline(always)]
+    fn take4(&mut self, k: usize, f: &[[Real; 4]; 3]) {
+        for (t, f) in by_particle(f).into_iter().enumerate() {
+            self.take(k + t, f);
+        }
+    }
     /// The sinks of particles `..k` and `k..`.
     fn split_at(self, k: usize) -> (Self, Self);
     /// Whether every value it wrote was finite (false may be a false alarm: the caller then
