@@ -393,6 +393,12 @@ mod avx2 {
     /// How far ahead, in springs, the group's springs are prefetched.
     const PREFETCH_SPRINGS: usize = 256;
 
+    /// How far past a group's farthest partner, in particles, their positions and velocities
+    /// are prefetched: cloth-1000 on one thread ran at 59 ns per particle-step without, 53 at
+    /// 128 particles and 46 at 256, and on two threads at 41, 28 and 24 (best of 4 runs,
+    /// 2026-12-21).
+    const PREFETCH_PARTICLES: usize = 256;
+
     // `load3` reads four vectors as twelve consecutive `f64`.
     const _: () = assert!(std::mem::size_of::<Vec3>() == 3 * std::mem::size_of::<Real>());
 
@@ -503,6 +509,18 @@ mod avx2 {
                     // SAFETY: a prefetch reads nothing; the address is inside `links` (checked).
                     unsafe { _mm_prefetch::<_MM_HINT_T0>(row.add(64 * line)) };
                 }
+            }
+            // The positions and velocities some way past the group's farthest partner (the
+            // stream's leading edge), likewise: two cache lines each, as a group moves 96
+            // bytes of each.
+            for u in [x, v] {
+                let row = u
+                    .as_ptr()
+                    .wrapping_add(k + self.reach + PREFETCH_PARTICLES)
+                    .cast::<i8>();
+                // (A prefetch reads nothing, so the address may lie past the slice.)
+                _mm_prefetch::<_MM_HINT_T0>(row);
+                _mm_prefetch::<_MM_HINT_T0>(row.wrapping_add(64));
             }
             // SAFETY (for every `add` below): within the bounds asserted above.
             let (xp, vp) = unsafe { (x.as_ptr().add(k), v.as_ptr().add(k)) };
