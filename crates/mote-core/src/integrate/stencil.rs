@@ -49,6 +49,47 @@ struct Block {
     first_spring: usize,
 }
 
+/// The rings of one block's buffer: for each offset `q` and component `c`, a ring of
+/// `mask[q] + 1` slots by lower endpoint (a power of two, at least the offset plus a group:
+/// a slot is read `offsets[q]` particles after it is written, and a group writes four), with
+/// [`LANES`] slots more that repeat its first ones (so that a group reads four consecutive
+/// slots without wrapping), from `start[q] + c (mask[q] + 1 + LANES)`.
+#[derive(Debug, Clone, Copy)]
+struct RingShape {
+    mask: [usize; MAX_OFFSETS],
+    start: [usize; MAX_OFFSETS],
+    /// The buffer's length.
+    len: usize,
+}
+
+impl RingShape {
+    fn of(offsets: &[usize]) -> RingShape {
+        let mut shape = RingShape {
+            mask: [0; MAX_OFFSETS],
+            start: [0; MAX_OFFSETS],
+            len: 0,
+        };
+        for (q, &o) in offsets.iter().enumerate() {
+            shape.mask[q] = (o + LANES).next_power_of_two() - 1;
+            shape.start[q] = shape.len;
+            shape.len += 3 * shape.ring(q);
+        }
+        shape
+    }
+
+    /// The length of offset `q`'s rings, with the repeated slots.
+    #[inline(always)]
+    fn ring(&self, q: usize) -> usize {
+        self.mask[q] + 1 + LANES
+    }
+
+    /// Where the ring of offset `q` and component `c` starts.
+    #[inline(always)]
+    fn base(&self, q: usize, c: usize) -> usize {
+        self.start[q] + c * self.ring(q)
+    }
+}
+
 /// The plan of a stencil sweep over one scene, and its buffers.
 #[derive(Debug, Clone)]
 pub(super) struct Stencil {
@@ -58,8 +99,8 @@ pub(super) struct Stencil {
     masks: Vec<u8>,
     /// The mask of a particle with every offset's spring.
     full: u8,
-    /// Slots per ring, less one (a power of two, at least the largest offset plus a group).
-    mask: usize,
+    /// Where each offset's rings lie in a block's buffer, and their sizes.
+    shape: RingShape,
     /// Whether the four-lane kernel runs in AVX2.
     avx2: bool,
     blocks: Vec<Block>,
@@ -120,13 +161,13 @@ impl Stencil {
                 first_spring: links.partition_point(|l| l.a() < w[0]),
             })
             .collect();
-        let ring_len = offsets.len() * 3 * (ring + LANES);
+        let shape = RingShape::of(&offsets);
         Some(Stencil {
             full: (1u16 << offsets.len()).wrapping_sub(1) as u8,
             masks,
-            mask: ring - 1,
             avx2: avx2(),
-            rings: vec![vec![0.0; ring_len]; count],
+            rings: vec![vec![0.0; shape.len]; count],
+            shape,
             halos: vec![vec![None; reach * offsets.len()]; count - 1],
             blocks,
             offsets,
@@ -174,7 +215,7 @@ impl Stencil {
             offsets: &self.offsets,
             masks: &self.masks,
             full: self.full,
-            mask: self.mask,
+            shape: self.shape,
             reach,
             avx2: self.avx2,
         };
@@ -203,7 +244,7 @@ struct Plan<'a> {
     offsets: &'a [usize],
     masks: &'a [u8],
     full: u8,
-    mask: usize,
+    shape: RingShape,
     reach: usize,
     avx2: bool,
 }
@@ -352,11 +393,11 @@ impl Plan<'_> {
             self.masses[p],
             &sink.velocities()[k],
         );
-        let len = self.mask + 1 + LANES;
+        let shape = &self.shape;
         for (q, &o) in self.offsets.iter().enumerate().rev() {
-            let slot = p.wrapping_sub(o) & self.mask;
+            let slot = p.wrapping_sub(o) & shape.mask[q];
             for c in 0..3 {
-                total[c] -= ring[(q * 3 + c) * len + slot];
+                total[c] -= ring[shape.base(q, c) + slot];
             }
         }
         for f in own.iter().flatten() {
@@ -368,13 +409,13 @@ impl Plan<'_> {
 
     /// Sets the slot of particle `a` in the rings of offset `q` to `f`, and its repeat.
     fn put(&self, ring: &mut [Real], q: usize, a: usize, f: &Vec3) {
-        let len = self.mask + 1 + LANES;
-        let slot = a & self.mask;
+        let shape = &self.shape;
+        let slot = a & shape.mask[q];
         for c in 0..3 {
-            let ring = &mut ring[(q * 3 + c) * len..][..len];
+            let ring = &mut ring[shape.base(q, c)..][..shape.ring(q)];
             ring[slot] = f[c];
             if slot < LANES {
-                ring[self.mask + 1 + slot] = f[c];
+                ring[shape.mask[q] + 1 + slot] = f[c];
             }
         }
     }
@@ -477,14 +518,14 @@ mod avx2 {
         ) -> usize {
             let k = p - p0;
             let q_count = self.offsets.len();
-            let len = self.mask + 1 + LANES;
+            let shape = self.shape;
             // Every index below stays inside these bounds: the group's partners are in the
             // block (the caller stops a reach before its end), its springs are stored from
-            // `s`, and a ring read or written at a slot `<= mask` reads four slots.
+            // `s`, and a ring read or written at a slot `<= mask[q]` reads four slots.
             let (x, v) = (sink.positions(), sink.velocities());
             assert!(k + self.reach + LANES <= x.len() && x.len() == v.len());
             assert!(p + LANES <= self.masks.len() && p + LANES <= self.masses.len());
-            assert!(ring.len() >= q_count * 3 * len);
+            assert!(ring.len() >= shape.len);
             let masks: [u8; LANES] = std::array::from_fn(|t| self.masks[p + t]);
             // Four particles with every spring of the stencil: theirs are a stencil apart.
             let regular = masks.iter().all(|&m| m == self.full);
@@ -531,15 +572,15 @@ mod avx2 {
             let all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
             let zero = _mm256_setzero_pd();
             let sign = _mm256_set1_pd(-0.0);
-            let slot = p & self.mask;
-            // The group's slots are a multiple of four: only the first repeats.
-            let repeat = slot == 0;
             // The forces of the group's own springs, and the lanes that have one, for the
             // offsets `..q_count` (left unset beyond: a zeroed array cost a call to `memset`
             // per group).
             let mut own = [[MaybeUninit::<__m256d>::uninit(); 3]; MAX_OFFSETS];
             let mut has = [MaybeUninit::<__m256d>::uninit(); MAX_OFFSETS];
             for (q, &o) in self.offsets.iter().enumerate() {
+                let slot = p & shape.mask[q];
+                // The group's slots are a multiple of four: only the first repeats.
+                let repeat = slot == 0;
                 let (hooke, l, damping, present) = if regular {
                     // Four rows [endpoints, k/l, l, c] a stencil apart, transposed.
                     // SAFETY: springs `s..next` (asserted), `next = s + 4 q_count` here.
@@ -618,13 +659,13 @@ mod avx2 {
                     );
                     own[q][c] = MaybeUninit::new(f);
                     let stored = _mm256_and_pd(f, valid);
-                    let base = (q * 3 + c) * len;
-                    // SAFETY: the ring holds `q_count * 3 * len` values (asserted) and
-                    // `slot + 4 <= len`, `mask + 1 + 4 = len`.
+                    let base = shape.base(q, c);
+                    // SAFETY: the buffer holds every ring (asserted), and
+                    // `slot + 4 <= mask + 1 + 4`, the ring's length.
                     unsafe {
                         _mm256_storeu_pd(rp.add(base + slot), stored);
                         if repeat {
-                            _mm256_storeu_pd(rp.add(base + self.mask + 1), stored);
+                            _mm256_storeu_pd(rp.add(base + shape.mask[q] + 1), stored);
                         }
                     }
                 }
@@ -642,10 +683,10 @@ mod avx2 {
                 }
             }
             for (q, &o) in self.offsets.iter().enumerate().rev() {
-                let from = p.wrapping_sub(o) & self.mask;
+                let from = p.wrapping_sub(o) & shape.mask[q];
                 for c in 0..3 {
-                    // SAFETY: as for the stores, `from <= mask`.
-                    let incoming = unsafe { _mm256_loadu_pd(rp.add((q * 3 + c) * len + from)) };
+                    // SAFETY: as for the stores, `from <= mask[q]`.
+                    let incoming = unsafe { _mm256_loadu_pd(rp.add(shape.base(q, c) + from)) };
                     total[c] = _mm256_sub_pd(total[c], incoming);
                 }
             }
