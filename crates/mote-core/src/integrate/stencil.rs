@@ -518,7 +518,7 @@ mod avx2 {
         ) -> usize {
             let k = p - p0;
             let q_count = self.offsets.len();
-            let shape = self.shape;
+            let shape = &self.shape;
             // Every index below stays inside these bounds: the group's partners are in the
             // block (the caller stops a reach before its end), its springs are stored from
             // `s`, and a ring read or written at a slot `<= mask[q]` reads four slots.
