@@ -104,9 +104,7 @@ pub(super) struct Stencil {
     /// Whether the four-lane kernel runs in AVX2.
     avx2: bool,
     blocks: Vec<Block>,
-    /// One set of rings per block: for each offset and component, a ring of slots by lower
-    /// endpoint, with [`LANES`] slots more that repeat its first ones (so that a group reads
-    /// four consecutive slots without wrapping).
+    /// One buffer of rings per block, laid out as `shape` says.
     rings: Vec<Vec<Real>>,
     /// Per block but the last, the forces on their lower endpoints of the springs leaving
     /// it: for each of its last `reach` particles, one entry per offset.
