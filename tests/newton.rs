@@ -411,6 +411,37 @@ fn small_backward_euler_steps_take_one_factorisation_each() {
     assert_eq!(factorizations, 101);
 }
 
+/// A simplified solve stops only once its last correction is itself within the position
+/// bound, not on the rate of its first two corrections alone (the first holds the step's
+/// whole motion, and the rate it gives is no guide to the next ones): cloth-20 at dt = 3 ms,
+/// 12 steps from rest. Stopped on the rate alone, the measurement refused 6 of the 12 steps
+/// and each paid the full iteration (30 factorisations in all); now at most 2 are refused,
+/// and every step is within the bound.
+#[test]
+fn a_simplified_solve_stops_on_its_last_correction() {
+    let n = 20;
+    let smallest_rest_length = 1.0 / (n - 1) as f64;
+    let options = NewtonOptions {
+        estimate_error: true,
+        ..Default::default()
+    };
+    let scene = problems::cloth(n, 1e3).unwrap();
+    let mut sim = Simulation::new(scene, BackwardEuler::new(options));
+    let mut simplified_steps = 0;
+    for step in 1..=12 {
+        let stats = sim.step(3e-3).unwrap();
+        let error = stats.error_estimate.expect("asked for");
+        assert!(
+            stats.converged && error <= 1e-6 * smallest_rest_length,
+            "step {step}: error {error:e} m"
+        );
+        if stats.newton_iterations == 0 {
+            simplified_steps += 1;
+        }
+    }
+    assert!(simplified_steps >= 10, "{simplified_steps} of 12 steps");
+}
+
 /// The simplified solve's first matrix is the same whether the last step's measurement left
 /// it factorised or a resumed run factorises it anew: a run resumed from its state after 10
 /// steps (a new simulation, no factor held) ends where the uninterrupted run does, bit for

@@ -12,7 +12,8 @@
 //! The iteration converges linearly, at a rate `rho` measured from consecutive corrections.
 //! It stops when `rho/(1 - rho)` times the last correction is within its bound
 //! ([`CorrectionNorm`]: the method's weighted error norm for an ESDIRK; backward Euler's
-//! position rule, then measured), or when the first correction alone is (CVODE's test). It
+//! position rule, where the last correction must be within it too, then measured), or when
+//! the first correction alone is (CVODE's test). It
 //! gives up, and the full Newton iteration solves the problem from its start:
 //! - when the rate shows it cannot converge within [`MAX_ITERATIONS`] (Hairer's test:
 //!   `rho^(left - 1)` times that estimate still above the bound) or diverges;
@@ -212,7 +213,14 @@ impl NewtonSolver {
                         return Ok(false);
                     }
                     let remaining = rho / (1.0 - rho) * correction;
-                    converged |= remaining <= bound;
+                    // Backward Euler's rule also wants the last correction itself within
+                    // the bound: a rate from the first correction, which holds the step's
+                    // whole motion, is no guide to the next ones. On cloth-100 at
+                    // dt = 1 ms it put the error left at 1.2e-9 m where the measurement
+                    // then found 4.0e-8 (the bound 1.0e-8), and every step gave up for
+                    // the full iteration (`benches/README.md`, issue 12).
+                    let within = correction <= bound || !matches!(norm, CorrectionNorm::Position);
+                    converged |= remaining <= bound && within;
                     if !converged && remaining * rho.powi(left - 1) > bound {
                         return Ok(false);
                     }
