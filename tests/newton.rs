@@ -463,3 +463,35 @@ fn a_resumed_backward_euler_run_continues_bit_for_bit() {
         assert_eq!(a.velocities(), b.velocities(), "k = {k:e}, dt = {dt}");
     }
 }
+
+/// The factor a step's measurement leaves is of the matrix `M - h D - h^2 K` at that step's
+/// `h`: a step of another size factorises its own at its start. cloth-8 at dt = 1 ms for 10
+/// steps, then steps of 2 ms and 0.5 ms: each of those takes two factorisations (its start's
+/// and its measurement's, against one in a step of unchanged size) and lands where a new
+/// simulation started from the same state (no factor held) does, bit for bit; a held factor
+/// of the old `h` would have led the simplified iteration elsewhere.
+#[test]
+fn a_held_factor_is_refactorised_when_dt_changes() {
+    let make = || Simulation::new(problems::cloth(8, 1e3).unwrap(), BackwardEuler::default());
+    let mut run = make();
+    run.advance(1e-3, 10).unwrap();
+    assert_eq!(run.step(1e-3).unwrap().factorizations, 1, "unchanged dt");
+    for dt in [2e-3, 5e-4] {
+        let mut fresh = make();
+        fresh.set_state(run.state().clone()).unwrap();
+        let expected = fresh.step(dt).unwrap();
+        let stats = run.step(dt).unwrap();
+        assert_eq!(stats.factorizations, 2, "dt = {dt}");
+        assert_eq!(stats.factorizations, expected.factorizations, "dt = {dt}");
+        assert_eq!(
+            run.state().positions(),
+            fresh.state().positions(),
+            "dt = {dt}"
+        );
+        assert_eq!(
+            run.state().velocities(),
+            fresh.state().velocities(),
+            "dt = {dt}"
+        );
+    }
+}
