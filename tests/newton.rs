@@ -279,23 +279,8 @@ fn a_stiff_structural_net_converges_in_every_step() {
 /// rule measures that bound before it stops, so no step may exceed it.
 #[test]
 fn every_default_step_meets_the_position_bound() {
-    let n = 20;
-    let smallest_rest_length = 1.0 / (n - 1) as f64;
-    let options = NewtonOptions {
-        estimate_error: true,
-        ..Default::default()
-    };
     for k in [1e3, 1e7, 1e9] {
-        let scene = problems::cloth(n, k).unwrap();
-        let mut sim = Simulation::new(scene, BackwardEuler::new(options));
-        for step in 1..=30 {
-            let stats = sim.step(1.0 / 60.0).unwrap();
-            let error = stats.error_estimate.expect("asked for");
-            assert!(
-                stats.converged && error <= 1e-6 * smallest_rest_length,
-                "k = {k:e}, step {step}: error {error:e} m"
-            );
-        }
+        measured_steps(20, k, 1.0 / 60.0, 30);
     }
 }
 
@@ -390,25 +375,33 @@ fn the_stiffest_cloth_converges_by_continuation_in_stiffness() {
 /// at the start, every step within the position bound of 1e-6 of the smallest rest length.
 #[test]
 fn small_backward_euler_steps_take_one_factorisation_each() {
-    let n = 8;
+    let steps = measured_steps(8, 1e3, 1e-3, 100);
+    let factorizations: u64 = steps.iter().map(|s| s.factorizations).sum();
+    assert_eq!(factorizations, 101);
+}
+
+/// `steps` default backward Euler steps of `dt` on cloth-`n` at stiffness `k`, from rest, each
+/// asserted converged and within the position bound of 1e-6 of the smallest rest length
+/// (read through `StepStats::error_estimate`, asked for); their statistics.
+fn measured_steps(n: usize, k: f64, dt: f64, steps: usize) -> Vec<mote::StepStats> {
     let smallest_rest_length = 1.0 / (n - 1) as f64;
     let options = NewtonOptions {
         estimate_error: true,
         ..Default::default()
     };
-    let scene = problems::cloth(n, 1e3).unwrap();
+    let scene = problems::cloth(n, k).unwrap();
     let mut sim = Simulation::new(scene, BackwardEuler::new(options));
-    let mut factorizations = 0;
-    for step in 1..=100 {
-        let stats = sim.step(1e-3).unwrap();
-        let error = stats.error_estimate.expect("asked for");
-        assert!(
-            stats.converged && error <= 1e-6 * smallest_rest_length,
-            "step {step}: error {error:e} m"
-        );
-        factorizations += stats.factorizations;
-    }
-    assert_eq!(factorizations, 101);
+    (1..=steps)
+        .map(|step| {
+            let stats = sim.step(dt).unwrap();
+            let error = stats.error_estimate.expect("asked for");
+            assert!(
+                stats.converged && error <= 1e-6 * smallest_rest_length,
+                "cloth-{n}, k = {k:e}, dt = {dt}, step {step}: error {error:e} m"
+            );
+            stats
+        })
+        .collect()
 }
 
 /// A simplified solve stops only once its last correction is itself within the position
@@ -419,27 +412,9 @@ fn small_backward_euler_steps_take_one_factorisation_each() {
 /// and every step is within the bound.
 #[test]
 fn a_simplified_solve_stops_on_its_last_correction() {
-    let n = 20;
-    let smallest_rest_length = 1.0 / (n - 1) as f64;
-    let options = NewtonOptions {
-        estimate_error: true,
-        ..Default::default()
-    };
-    let scene = problems::cloth(n, 1e3).unwrap();
-    let mut sim = Simulation::new(scene, BackwardEuler::new(options));
-    let mut simplified_steps = 0;
-    for step in 1..=12 {
-        let stats = sim.step(3e-3).unwrap();
-        let error = stats.error_estimate.expect("asked for");
-        assert!(
-            stats.converged && error <= 1e-6 * smallest_rest_length,
-            "step {step}: error {error:e} m"
-        );
-        if stats.newton_iterations == 0 {
-            simplified_steps += 1;
-        }
-    }
-    assert!(simplified_steps >= 10, "{simplified_steps} of 12 steps");
+    let steps = measured_steps(20, 1e3, 3e-3, 12);
+    let simplified = steps.iter().filter(|s| s.newton_iterations == 0).count();
+    assert!(simplified >= 10, "{simplified} of 12 steps");
 }
 
 /// The simplified solve's first matrix is the same whether the last step's measurement left
