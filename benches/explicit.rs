@@ -16,6 +16,11 @@
 //! - **the collision pass** against a static ground plane the cloth never reaches: symplectic
 //!   Euler with the plane minus symplectic Euler without it, in ns per particle-step.
 //!
+//! Then **particle order**: symplectic Euler on the cloth in row order, the same cloth with
+//! its particles numbered at random (a seeded shuffle), and that one after
+//! `Scene::renumbered` (reverse Cuthill–McKee), with the largest distance between a spring's
+//! endpoint numbers of each.
+//!
 //! Then **memory**: the bytes a stepped cloth-N `Simulation` holds (counted by this bench's
 //! allocator: the scene, the simulation, one step), against x, v, inverse mass and springs.
 
@@ -26,7 +31,9 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicIsize, Ordering};
 use std::time::Instant;
 
-use mote::{Collider, Scene, Shape, Simulation, StabilityCheck, Vec3, integrate, problems};
+use mote::{
+    Collider, Particle, Scene, Shape, Simulation, Spring, StabilityCheck, Vec3, integrate, problems,
+};
 use rayon::prelude::*;
 
 /// The system allocator, counting the bytes live.
@@ -122,6 +129,45 @@ fn time(scene: &Scene, integrator: &str, steps: usize, repeats: usize) -> f64 {
     times.into_iter().fold(f64::INFINITY, f64::min)
 }
 
+/// `scene` with its particles numbered by a seeded shuffle (Fisher–Yates on a 64-bit LCG),
+/// its springs listed in the same order.
+fn shuffled(scene: &Scene) -> Scene {
+    let n = scene.particle_count();
+    let mut label: Vec<usize> = (0..n).collect();
+    let mut s: u64 = 7;
+    for i in (1..n).rev() {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        label.swap(i, (s >> 33) as usize % (i + 1));
+    }
+    let state = scene.initial_state();
+    let mut particles = vec![Particle::new(Vec3::zeros()); n];
+    for (i, &l) in label.iter().enumerate() {
+        let p = Particle::new(state.positions()[i]).with_mass(scene.masses()[i]);
+        particles[l] = if scene.is_pinned(i) { p.pinned() } else { p };
+    }
+    let mut out = Scene::new();
+    out.set_gravity(scene.gravity()).expect("a finite gravity");
+    out.add_particles(particles).expect("valid particles");
+    out.add_springs(scene.springs().map(|s| Spring {
+        a: label[s.a],
+        b: label[s.b],
+        ..s
+    }))
+    .expect("valid springs");
+    out
+}
+
+/// The largest distance between a spring's endpoint numbers.
+fn span(scene: &Scene) -> usize {
+    scene
+        .springs()
+        .map(|s| s.a.abs_diff(s.b))
+        .max()
+        .unwrap_or(0)
+}
+
 const METHODS: [(&str, f64); 4] = [
     ("symplectic_euler", 1.0),
     ("forward_euler", 1.0),
@@ -188,6 +234,32 @@ fn main() {
             "| {n} | {t} | {without:.1} | {with:.1} | {:.1} |",
             with - without
         );
+    }
+    println!();
+    println!(
+        "| N | threads | row order ns | shuffled ns | renumbered ns | span row / shuffled / renumbered |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for &n in &sizes {
+        let rows = problems::cloth(n, K).expect("a valid cloth");
+        let random = shuffled(&rows);
+        let (local, _) = random.renumbered().expect("no user forces");
+        let particles = rows.particle_count() as f64;
+        let steps = ((2e7 / particles) as usize).clamp(20, 200);
+        for &t in &threads {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .expect("a thread pool");
+            let [a, b, c] = [&rows, &random, &local]
+                .map(|scene| pool.install(|| time(scene, "symplectic_euler", steps, repeats)));
+            println!(
+                "| {n} | {t} | {a:.1} | {b:.1} | {c:.1} | {} / {} / {} |",
+                span(&rows),
+                span(&random),
+                span(&local)
+            );
+        }
     }
     println!();
     println!(

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import mote
+import mote.problems
 from conftest import oscillator
 
 # Expected order and the tolerance on the measured order: the error ratio at dt and dt/2 is
@@ -114,3 +115,54 @@ def test_the_position_error_a_step_leaves_is_measured_and_within_the_default_bou
     assert mote.Simulation(mote.problems.cloth(4), "symplectic_euler").step(1e-5).error_estimate is None
     with pytest.raises(mote.InputError, match="position_tolerance"):
         mote.NewtonOptions(position_tolerance=-1.0)
+
+
+def _shuffled_cloth(n, seed=7):
+    """cloth-N with its particles numbered at random, springs in the same order."""
+    cloth = mote.problems.cloth(n)
+    label = np.random.default_rng(seed).permutation(cloth.particle_count)
+    x = np.empty_like(cloth.positions)
+    x[label] = cloth.positions
+    m = np.empty_like(cloth.masses)
+    m[label] = cloth.masses
+    pinned = np.zeros(len(m), dtype=bool)
+    pinned[label[cloth.pinned]] = True
+    scene = mote.Scene(gravity=cloth.gravity)
+    scene.add_particles(x, masses=m, pinned=pinned)
+    s = cloth.springs
+    scene.add_springs(label[s["pairs"]], s["stiffness"], s["damping"], s["rest_length"])
+    return scene
+
+
+def test_a_renumbered_scene_is_the_same_scene_along_its_springs():
+    scene = _shuffled_cloth(12)
+    local, order = scene.renumbered()
+    assert sorted(order) == list(range(scene.particle_count))
+    np.testing.assert_array_equal(local.positions, scene.positions[order])
+    np.testing.assert_array_equal(local.masses, scene.masses[order])
+    np.testing.assert_array_equal(local.pinned, scene.pinned[order])
+    new = np.empty_like(order)
+    new[order] = np.arange(len(order))
+    np.testing.assert_array_equal(local.springs["pairs"], new[scene.springs["pairs"]])
+    np.testing.assert_array_equal(local.springs["stiffness"], scene.springs["stiffness"])
+    span = lambda s: np.abs(np.diff(s.springs["pairs"], axis=1)).max()  # noqa: E731
+    # Random numbers join across the whole cloth; breadth-first levels of this grid with
+    # bending springs are about 2 rows of 12 wide, and a spring joins nearby levels.
+    assert span(scene) > scene.particle_count // 2 and span(local) <= 6 * 12
+    # The same motion, to rounding: each particle's forces add up in another order
+    # (1e-16 m per step over 200 free-falling steps, far below 1e-12 m).
+    a, b = mote.Simulation(scene, "symplectic_euler"), mote.Simulation(local, "symplectic_euler")
+    a.advance(1e-4, 200)
+    b.advance(1e-4, 200)
+    back = np.empty_like(b.positions)
+    back[order] = b.positions
+    assert np.abs(back - a.positions).max() <= 1e-12
+    assert a.positions[:, 1].min() < 1.0 - 1e-4  # it fell
+
+
+def test_a_scene_with_a_python_force_is_not_renumbered():
+    scene = mote.problems.cloth(4)
+    scene.add_force(lambda t, x, v, f: None)
+    with pytest.raises(mote.SceneError, match="renumber the scene before adding them") as e:
+        scene.renumbered()
+    assert e.value.forces == 1

@@ -153,6 +153,15 @@ pub enum SceneError {
         /// Number of particles in the scene.
         particle_count: usize,
     },
+    /// [`crate::Scene::renumbered`] on a scene with user forces, which hold particle numbers
+    /// the renumbering cannot change.
+    #[error(
+        "renumbered: the scene has {forces} user force(s), which name particles by number; renumber the scene before adding them"
+    )]
+    RenumberedWithForces {
+        /// Number of user forces in the scene.
+        forces: usize,
+    },
 }
 
 /// The error a user force returns; it is passed through unchanged in [`StepError::Force`].

@@ -24,9 +24,9 @@
 //! 4  scene                                   plain data: particles, springs, forces,
 //!                                            colliders (no derived index)
 //! 3  forces/  collision/  linsolve           spring and damper kernels, the Force trait and
-//!                                            its Jacobians; shapes, colliders, materials;
+//!    ordering                                its Jacobians; shapes, colliders, materials;
 //!                                            the block matrix (from a pair list), faer's
-//!                                            Cholesky and CG
+//!                                            Cholesky and CG; reverse Cuthill–McKee
 //! 2  state                                   t, x, v
 //! 1  error  stats  interrupt                 typed errors; work counters; the caller's
 //!                                            check that stops a long step
@@ -47,6 +47,7 @@ pub mod interrupt;
 #[cfg(feature = "implicit")]
 pub(crate) mod linsolve;
 pub mod math;
+pub(crate) mod ordering;
 pub mod problems;
 pub mod report;
 pub mod scene;
@@ -79,7 +80,7 @@ pub use stats::StepStats;
 
 /// The floor of each module in the diagram of the crate docs.
 #[cfg(test)]
-const FLOORS: [(&str, u32); 19] = [
+const FLOORS: [(&str, u32); 20] = [
     ("math", 0),
     ("error", 1),
     ("stats", 1),
@@ -88,6 +89,7 @@ const FLOORS: [(&str, u32); 19] = [
     ("forces", 3),
     ("collision", 3),
     ("linsolve", 3),
+    ("ordering", 3),
     ("scene", 4),
     ("diagnostics", 5),
     ("contact", 5),

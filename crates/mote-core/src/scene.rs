@@ -614,6 +614,87 @@ impl Scene {
         self.own_radius.shrink_to_fit();
     }
 
+    /// The same scene with its particles renumbered along its springs (reverse
+    /// Cuthill–McKee), and `order`: particle `i` of the new scene is particle `order[i]` of
+    /// this one. Spring `s` is still spring `s`, between the new numbers of its endpoints;
+    /// masses, pins, radii, colliders and settings are carried over bit for bit.
+    ///
+    /// An explicit step keeps each particle's force in a ring as long as the largest
+    /// distance between a spring's endpoint numbers, and reads its springs' far ends from
+    /// memory, so a scene numbered along its springs steps faster: a cloth-316 numbered at
+    /// random 3.5 times, a cloth-1000 12 times (`benches/README.md`). A mesh read in its
+    /// mesher's order lies between. The physics is the same; only the order in which each
+    /// particle's forces add up changes, so trajectories agree to rounding, not bit for bit.
+    /// A scene already numbered along its springs (a grid in row order) gains nothing.
+    ///
+    /// Refused with [`SceneError::RenumberedWithForces`] when the scene has user forces,
+    /// whose particle numbers mote cannot change: renumber first, then add them.
+    ///
+    /// ```
+    /// use mote_core::{Particle, Scene, Spring, Vec3};
+    /// # fn main() -> Result<(), mote_core::SceneError> {
+    /// // A chain whose particles were numbered out of order: 0 - 2 - 1.
+    /// let mut scene = Scene::new();
+    /// for x in [0.0, 2.0, 1.0] {
+    ///     scene.add_particle(Particle::new(Vec3::new(x, 0.0, 0.0)))?;
+    /// }
+    /// scene.add_springs([Spring::new(0, 2, 10.0), Spring::new(2, 1, 10.0)])?;
+    /// let (local, order) = scene.renumbered()?;
+    /// for (new, &old) in order.iter().enumerate() {
+    ///     assert_eq!(local.initial_state().positions()[new], scene.initial_state().positions()[old]);
+    /// }
+    /// // Each spring now joins neighbouring numbers.
+    /// assert!(local.springs().all(|s| s.a.abs_diff(s.b) == 1));
+    /// # Ok(()) }
+    /// ```
+    pub fn renumbered(&self) -> Result<(Scene, Vec<usize>), SceneError> {
+        if !self.forces.is_empty() {
+            return Err(SceneError::RenumberedWithForces {
+                forces: self.forces.len(),
+            });
+        }
+        let order = crate::ordering::reverse_cuthill_mckee(
+            self.particle_count(),
+            self.links.iter().map(|l| (l.a(), l.b())),
+        );
+        let mut new = vec![0; order.len()];
+        for (k, &old) in order.iter().enumerate() {
+            new[old] = k;
+        }
+        fn permuted<T: Copy>(values: &[T], order: &[usize]) -> Vec<T> {
+            order.iter().map(|&old| values[old]).collect()
+        }
+        // The stored springs keep their places (and `spring_ids` its meaning: each stored
+        // spring's endpoints are renamed, not swapped); a Simulation orders them again.
+        let links = self
+            .links
+            .iter()
+            .map(|l| l.renamed(new[l.a()], new[l.b()]))
+            .collect();
+        let scene = Scene {
+            gravity: self.gravity,
+            drag: self.drag,
+            x0: Arc::new(permuted(&self.x0, &order)),
+            v0: Arc::new(permuted(&self.v0, &order)),
+            mass: Arc::new(permuted(&self.mass, &order)),
+            inv_mass: Arc::new(permuted(&self.inv_mass, &order)),
+            links: Arc::new(links),
+            spring_ids: self.spring_ids.clone(),
+            forces: Vec::new(),
+            own_radius: if self.own_radius.is_empty() {
+                Vec::new()
+            } else {
+                order.iter().map(|&old| self.own_radius(old)).collect()
+            },
+            default_radius: self.default_radius,
+            #[cfg(feature = "collision")]
+            colliders: self.colliders.clone(),
+            free: self.free,
+            dampers: self.dampers,
+        };
+        Ok((scene, order))
+    }
+
     pub(crate) fn links(&self) -> &[Link] {
         &self.links
     }

@@ -154,6 +154,7 @@ pub fn scene(py: Python<'_>, e: SceneError) -> PyErr {
             ("particle", v(particle)),
             ("particle_count", v(particle_count)),
         ],
+        SceneError::RenumberedWithForces { forces } => vec![("forces", v(forces))],
     };
     raise(py, "SceneError", message, &fields)
 }

@@ -810,6 +810,22 @@ impl PyScene {
         )
     }
 
+    /// ``(scene, order)``: the same scene with its particles renumbered along its springs
+    /// (reverse Cuthill–McKee), and ``order`` (N,): particle ``i`` of the new scene is
+    /// particle ``order[i]`` of this one. Spring ``s`` is still spring ``s``; masses, pins,
+    /// radii, colliders and settings come along. An explicit step on a scene whose springs
+    /// join distant numbers (a mesh in its mesher's order) runs several times faster
+    /// renumbered; trajectories agree to rounding. Results in this scene's numbering:
+    /// ``x = np.empty_like(y); x[order] = y``. Raises ``SceneError`` on a scene with
+    /// Python forces (they index particles): renumber first, then add them.
+    fn renumbered<'py>(&self, py: Python<'py>) -> PyResult<(PyScene, Bound<'py, PyArray1<i64>>)> {
+        errors::guard(py, "Scene.renumbered", || {
+            let (scene, order) = self.inner.renumbered().map_err(|e| errors::scene(py, e))?;
+            let order = PyArray1::from_vec(py, order.into_iter().map(|i| i as i64).collect());
+            Ok((PyScene::loaded(py, scene)?, order))
+        })
+    }
+
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let rebuild = py.import("mote._mote")?.getattr("_scene_from_ops")?;
         (rebuild, (self.pickle_ops(py)?,)).into_pyobject(py)

@@ -61,6 +61,17 @@ impl Link {
             .unwrap_or(k)
     }
 
+    /// The same spring between particles `a` and `b` (each below [`MAX_PARTICLES`]), its
+    /// parameters bit for bit: the spring of a renumbered scene.
+    pub(crate) fn renamed(self, a: usize, b: usize) -> Self {
+        debug_assert!(a < MAX_PARTICLES && b < MAX_PARTICLES);
+        Link {
+            a: a as u32,
+            b: b as u32,
+            ..self
+        }
+    }
+
     /// The same spring with its endpoints in increasing order (the force on each endpoint is
     /// the same, bit for bit).
     pub(crate) fn ordered(self) -> Self {

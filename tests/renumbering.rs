@@ -1,0 +1,177 @@
+//! `Scene::renumbered` (issue 13): the particles numbered along the springs (reverse
+//! Cuthill–McKee) are the same physical scene, and every spring joins nearby numbers.
+
+#![cfg(feature = "collision")]
+
+use mote::{Force, ForceError, Particle, Real, Scene, SceneError, Simulation, Spring, Vec3};
+
+/// A permutation of `0..n` from a seeded Fisher–Yates shuffle (a 64-bit LCG).
+fn shuffle(n: usize, seed: u64) -> Vec<usize> {
+    let mut p: Vec<usize> = (0..n).collect();
+    let mut s = seed;
+    for i in (1..n).rev() {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        p.swap(i, (s >> 33) as usize % (i + 1));
+    }
+    p
+}
+
+/// `scene` with particle `i` renamed `label[i]`, its springs listed in the same order, every
+/// fourth particle with a radius of its own, and its colliders.
+fn relabelled(scene: &Scene, label: &[usize]) -> Scene {
+    let state = scene.initial_state();
+    let mut particles = vec![Particle::new(Vec3::zeros()); label.len()];
+    for (i, &l) in label.iter().enumerate() {
+        let p = Particle::new(state.positions()[i])
+            .with_velocity(Vec3::new(0.0, 0.0, 0.01 * (i % 7) as Real))
+            .with_mass(scene.masses()[i])
+            .with_radius(if i % 4 == 0 { 0.002 } else { 0.0 });
+        particles[l] = if scene.is_pinned(i) { p.pinned() } else { p };
+    }
+    let mut out = Scene::new();
+    out.set_gravity(scene.gravity()).unwrap();
+    out.add_particles(particles).unwrap();
+    out.add_springs(scene.springs().map(|s| Spring {
+        a: label[s.a],
+        b: label[s.b],
+        ..s
+    }))
+    .unwrap();
+    out.add_colliders(scene.colliders().iter().cloned())
+        .unwrap();
+    out
+}
+
+/// The largest distance between a spring's endpoint numbers.
+fn span(scene: &Scene) -> usize {
+    scene
+        .springs()
+        .map(|s| s.a.abs_diff(s.b))
+        .max()
+        .unwrap_or(0)
+}
+
+/// A shuffled cloth-16 on the sphere and the ground, and the same scene renumbered.
+fn shuffled_and_renumbered() -> (Scene, Scene, Vec<usize>) {
+    let cloth = mote::problems::cloth_on_sphere(16, 1e3).unwrap();
+    let shuffled = relabelled(&cloth, &shuffle(cloth.particle_count(), 7));
+    let (local, order) = shuffled.renumbered().unwrap();
+    (shuffled, local, order)
+}
+
+#[test]
+fn the_renumbered_scene_holds_the_same_particles_springs_and_colliders() {
+    let (shuffled, local, order) = shuffled_and_renumbered();
+    let n = shuffled.particle_count();
+    let mut sorted = order.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "order is a permutation");
+    let (x, v) = (shuffled.initial_state(), local.initial_state());
+    for (new, &old) in order.iter().enumerate() {
+        assert_eq!(v.positions()[new], x.positions()[old]);
+        assert_eq!(v.velocities()[new], x.velocities()[old]);
+        assert_eq!(
+            local.masses()[new].to_bits(),
+            shuffled.masses()[old].to_bits()
+        );
+        assert_eq!(local.is_pinned(new), shuffled.is_pinned(old));
+        assert_eq!(local.own_radius(new), shuffled.own_radius(old));
+    }
+    let mut new = vec![0; n];
+    for (k, &old) in order.iter().enumerate() {
+        new[old] = k;
+    }
+    assert_eq!(local.spring_count(), shuffled.spring_count());
+    for (s, r) in shuffled.springs().zip(local.springs()) {
+        assert_eq!((r.a, r.b), (new[s.a], new[s.b]));
+        assert_eq!(r.stiffness.to_bits(), s.stiffness.to_bits());
+        assert_eq!(r.damping.to_bits(), s.damping.to_bits());
+        assert_eq!(
+            r.rest_length.map(Real::to_bits),
+            s.rest_length.map(Real::to_bits)
+        );
+    }
+    assert_eq!(
+        format!("{:?}", local.colliders()),
+        format!("{:?}", shuffled.colliders())
+    );
+    assert_eq!(local.gravity(), shuffled.gravity());
+    // The shuffle joins numbers across the whole cloth; a breadth-first numbering's levels
+    // on this grid with bending springs (offsets up to 2 rows) are about 2 rows of 16 wide,
+    // and a spring joins two nearby levels: about 4 rows, well inside 6.
+    assert!(
+        span(&shuffled) > n / 2,
+        "the shuffled span {}",
+        span(&shuffled)
+    );
+    assert!(
+        span(&local) <= 6 * 16,
+        "the renumbered span {}",
+        span(&local)
+    );
+    // The same scene gives the same numbering.
+    assert_eq!(shuffled.renumbered().unwrap().1, order);
+}
+
+/// Stepped with collisions (a sphere and the ground, friction and inelastic responses), the
+/// renumbered scene follows the shuffled one's trajectory to rounding.
+#[test]
+fn the_renumbered_scene_steps_the_same_motion() {
+    let (shuffled, local, order) = shuffled_and_renumbered();
+    let mut a = Simulation::new(shuffled, mote::SymplecticEuler::new());
+    let mut b = Simulation::new(local, mote::SymplecticEuler::new());
+    let (ea, eb) = (a.energy().total(), b.energy().total());
+    // Each particle's forces add up in another order: the energies' sums agree to a few
+    // roundings of their terms (1e-12 of the total is 1e4 roundings).
+    assert!((ea - eb).abs() <= 1e-12 * ea.abs(), "{ea} against {eb}");
+    let worst = |a: &Simulation, b: &Simulation| {
+        order
+            .iter()
+            .enumerate()
+            .map(|(new, &old)| (b.state().positions()[new] - a.state().positions()[old]).norm())
+            .fold(0.0, Real::max)
+    };
+    // 0.33 s at 1e-4 s: the cloth falls freely, just short of the sphere. Rounding of 1e-16
+    // m per step, over 3,300 steps, stays below 1e-13 m (3e-15 measured).
+    a.advance(1e-4, 3300).unwrap();
+    b.advance(1e-4, 3300).unwrap();
+    assert!(worst(&a, &b) <= 1e-13, "free fall: {:e} m", worst(&a, &b));
+    // Then 0.27 s of folding contact on the sphere, with friction, which grows differences
+    // of rounding about e-fold every 50 ms, whatever the numbering (the row-ordered cloth
+    // against the shuffled one: 1.4e-8 m at 0.6 s, this pair 1.2e-8 m): within 1e-6 m, 1e-5
+    // of the cloth's 6.7 cm spacing.
+    a.advance(1e-4, 2700).unwrap();
+    b.advance(1e-4, 2700).unwrap();
+    assert!(worst(&a, &b) <= 1e-6, "in contact: {:e} m", worst(&a, &b));
+    let hits = |s: &Simulation| s.state().positions().iter().filter(|x| x.y < 0.41).count();
+    assert!(hits(&a) > 0, "the cloth reached the sphere");
+    assert_eq!(hits(&a), hits(&b));
+}
+
+/// A user force numbers particles its own way: renumbering is refused and the scene kept.
+#[test]
+fn a_scene_with_user_forces_is_not_renumbered() {
+    #[derive(Debug)]
+    struct Push;
+    impl Force for Push {
+        fn add_forces(
+            &self,
+            _: Real,
+            _: &[Vec3],
+            _: &[Vec3],
+            f: &mut [Vec3],
+        ) -> Result<(), ForceError> {
+            f[0].x += 1.0;
+            Ok(())
+        }
+    }
+    let mut scene = mote::problems::cloth(4, 1e3).unwrap();
+    scene.add_force(Push).unwrap();
+    assert_eq!(
+        scene.renumbered().unwrap_err(),
+        SceneError::RenumberedWithForces { forces: 1 }
+    );
+    assert_eq!(scene.force_count(), 1);
+}
