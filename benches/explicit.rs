@@ -16,10 +16,11 @@
 //! - **the collision pass** against a static ground plane the cloth never reaches: symplectic
 //!   Euler with the plane minus symplectic Euler without it, in ns per particle-step.
 //!
-//! Then **particle order**: symplectic Euler on the cloth in row order, the same cloth with
-//! its particles numbered at random (a seeded shuffle), and that one after
-//! `Scene::renumbered` (reverse Cuthill–McKee), with the largest distance between a spring's
-//! endpoint numbers of each.
+//! Then **particle order**: symplectic Euler on the cloth in row order and on the same cloth
+//! with its particles numbered at random (a seeded shuffle), which the simulation steps
+//! renumbered (reverse Cuthill–McKee) from 10,000 particles; the time `Simulation::new`
+//! takes for each (the renumbering's cost), and the largest distance between a spring's
+//! endpoint numbers in row order, shuffled, and renumbered.
 //!
 //! Then **memory**: the bytes a stepped cloth-N `Simulation` holds (counted by this bench's
 //! allocator: the scene, the simulation, one step), against x, v, inverse mass and springs.
@@ -237,24 +238,40 @@ fn main() {
     }
     println!();
     println!(
-        "| N | threads | row order ns | shuffled ns | renumbered ns | span row / shuffled / renumbered |"
+        "| N | threads | row order ns | shuffled ns | row order setup ms | shuffled setup ms | span row / shuffled / renumbered |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     for &n in &sizes {
         let rows = problems::cloth(n, K).expect("a valid cloth");
         let random = shuffled(&rows);
         let (local, _) = random.renumbered().expect("no user forces");
         let particles = rows.particle_count() as f64;
         let steps = ((2e7 / particles) as usize).clamp(20, 200);
+        let setup = |scene: &Scene| {
+            (0..3)
+                .map(|_| {
+                    let scene = scene.clone();
+                    let started = Instant::now();
+                    let sim = Simulation::with_boxed(
+                        scene,
+                        integrate::by_name("symplectic_euler").expect("a known integrator"),
+                    );
+                    let ms = started.elapsed().as_secs_f64() * 1e3;
+                    drop(sim);
+                    ms
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (setup_rows, setup_random) = (setup(&rows), setup(&random));
         for &t in &threads {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(t)
                 .build()
                 .expect("a thread pool");
-            let [a, b, c] = [&rows, &random, &local]
+            let [a, b] = [&rows, &random]
                 .map(|scene| pool.install(|| time(scene, "symplectic_euler", steps, repeats)));
             println!(
-                "| {n} | {t} | {a:.1} | {b:.1} | {c:.1} | {} / {} / {} |",
+                "| {n} | {t} | {a:.1} | {b:.1} | {setup_rows:.1} | {setup_random:.1} | {} / {} / {} |",
                 span(&rows),
                 span(&random),
                 span(&local)

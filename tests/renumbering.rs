@@ -1,9 +1,14 @@
 //! `Scene::renumbered` (issue 13): the particles numbered along the springs (reverse
-//! Cuthill–McKee) are the same physical scene, and every spring joins nearby numbers.
+//! Cuthill–McKee) are the same physical scene, and every spring joins nearby numbers; a
+//! `Simulation` steps a large scene numbered at random under those numbers, and gives
+//! everything back in the scene's own.
 
 #![cfg(feature = "collision")]
 
-use mote::{Force, ForceError, Particle, Real, Scene, SceneError, Simulation, Spring, Vec3};
+use mote::{
+    Force, ForceError, Particle, Real, Scene, SceneError, Simulation, Spring, State, StepError,
+    Vec3,
+};
 
 /// A permutation of `0..n` from a seeded Fisher–Yates shuffle (a 64-bit LCG).
 fn shuffle(n: usize, seed: u64) -> Vec<usize> {
@@ -174,4 +179,114 @@ fn a_scene_with_user_forces_is_not_renumbered() {
         SceneError::RenumberedWithForces { forces: 1 }
     );
     assert_eq!(scene.force_count(), 1);
+}
+
+/// cloth-100 (10,000 particles) numbered at random: large enough, and its springs far enough
+/// apart, for a simulation to renumber it.
+fn shuffled_cloth_100() -> (Scene, Scene, Vec<usize>) {
+    let cloth = mote::problems::cloth(100, 1e3).unwrap();
+    let shuffled = relabelled(&cloth, &shuffle(cloth.particle_count(), 3));
+    let (local, order) = shuffled.renumbered().unwrap();
+    (shuffled, local, order)
+}
+
+/// `state` (in the renumbered scene's numbers) in the shuffled scene's numbers.
+fn back(state: &State, order: &[usize]) -> (Vec<Vec3>, Vec<Vec3>) {
+    let mut x = vec![Vec3::zeros(); order.len()];
+    let mut v = x.clone();
+    for (new, &old) in order.iter().enumerate() {
+        x[old] = state.positions()[new];
+        v[old] = state.velocities()[new];
+    }
+    (x, v)
+}
+
+/// The simulation of the shuffled cloth takes the renumbered scene's steps bit for bit, and
+/// reads and writes its state in the shuffled scene's numbers.
+#[test]
+fn a_simulation_steps_a_scattered_scene_renumbered_and_answers_in_its_numbers() {
+    let (shuffled, local, order) = shuffled_cloth_100();
+    let mut user = Simulation::new(shuffled.clone(), mote::SymplecticEuler::new());
+    let mut inner = Simulation::new(local, mote::SymplecticEuler::new());
+    assert_eq!(user.scene().springs().count(), shuffled.spring_count());
+    assert!(
+        user.scene()
+            .springs()
+            .zip(shuffled.springs())
+            .all(|(a, b)| a == b)
+    );
+    assert!(user.state().positions() == shuffled.initial_state().positions());
+    user.advance(1e-5, 20).unwrap();
+    inner.advance(1e-5, 20).unwrap();
+    let (x, v) = back(inner.state(), &order);
+    assert!(user.state().positions() == &x[..] && user.state().velocities() == &v[..]);
+    assert_eq!(user.state().time(), inner.state().time());
+    assert_eq!(user.state().step(), 20);
+    // A state set in the user's numbers comes back as it was set, and steps on from there
+    // as the renumbered simulation does from the same state.
+    let start = shuffled.initial_state();
+    user.set_state(start.clone()).unwrap();
+    assert!(user.state().positions() == start.positions());
+    let (x, v) = (start.positions(), start.velocities());
+    inner
+        .set_state(State::new(
+            0.0,
+            order.iter().map(|&o| x[o]).collect(),
+            order.iter().map(|&o| v[o]).collect(),
+        ))
+        .unwrap();
+    user.advance(1e-5, 5).unwrap();
+    inner.advance(1e-5, 5).unwrap();
+    assert!(user.state().positions() == &back(inner.state(), &order).0[..]);
+    // The energy, summed over the scene's particles and springs: that of the renumbered
+    // simulation's state to rounding (the sums run in other orders; 1e-12 of the total is
+    // thousands of roundings of its terms).
+    let (ea, eb) = (user.energy().total(), inner.energy().total());
+    assert!((ea - eb).abs() <= 1e-12 * ea.abs(), "{ea} against {eb}");
+}
+
+/// A step that diverges names the particle by the scene's own number.
+#[test]
+fn a_diverging_renumbered_step_names_the_users_particle() {
+    let (shuffled, local, order) = shuffled_cloth_100();
+    let mut user = Simulation::new(shuffled, mote::ForwardEuler::new());
+    let mut inner = Simulation::new(local, mote::ForwardEuler::new());
+    user.set_stability_check(mote::StabilityCheck::Ignore);
+    inner.set_stability_check(mote::StabilityCheck::Ignore);
+    let particle = |e: StepError| match e {
+        StepError::Diverged { particle, .. } => particle,
+        other => panic!("expected a divergence, got {other}"),
+    };
+    // Far above the stable step: the cloth blows up within a few hundred steps.
+    let (a, b) = (user.advance(0.05, 1000), inner.advance(0.05, 1000));
+    assert_eq!(particle(a.unwrap_err()), order[particle(b.unwrap_err())]);
+    assert_eq!(
+        user.state().step(),
+        inner.state().step(),
+        "the failing step is undone"
+    );
+}
+
+/// An adaptive run's dense-output samples come back in the user's numbers.
+#[test]
+fn renumbered_samples_come_back_in_the_users_numbers() {
+    let (shuffled, local, order) = shuffled_cloth_100();
+    let make = || mote::Tsit5::new(mote::AdaptiveOptions::new(1e-4, 1e-7));
+    let mut user = Simulation::new(shuffled, make());
+    let mut inner = Simulation::new(local, make());
+    let times = [0.0, 1.3e-3, 2.0e-3];
+    let a = user.run_sampled(2e-3, None, &times, || true).unwrap();
+    let b = inner.run_sampled(2e-3, None, &times, || true).unwrap();
+    assert_eq!(a.stats.accepted_steps, b.stats.accepted_steps);
+    let n = order.len();
+    for (k, &t) in times.iter().enumerate() {
+        let frame = State::new(
+            t,
+            b.positions[k * n..(k + 1) * n].to_vec(),
+            b.velocities[k * n..(k + 1) * n].to_vec(),
+        );
+        let (x, v) = back(&frame, &order);
+        assert!(a.positions[k * n..(k + 1) * n] == x[..], "sample {k}");
+        assert!(a.velocities[k * n..(k + 1) * n] == v[..], "sample {k}");
+    }
 }

@@ -166,3 +166,30 @@ def test_a_scene_with_a_python_force_is_not_renumbered():
     with pytest.raises(mote.SceneError, match="renumber the scene before adding them") as e:
         scene.renumbered()
     assert e.value.forces == 1
+
+
+def test_a_large_scattered_scene_is_stepped_renumbered_behind_the_api():
+    """cloth-100 numbered at random (10,000 particles, springs joining numbers far apart):
+    the simulation steps it under its own numbers (those of ``renumbered()``, bit for bit),
+    answers in the scene's, and a pickled run resumes bit for bit."""
+    import pickle
+
+    scene = _shuffled_cloth(100)
+    local, order = scene.renumbered()
+    tsit5 = lambda: mote.Tsit5(rtol=1e-4, atol=1e-7)  # noqa: E731
+    a, b = mote.Simulation(scene, tsit5()), mote.Simulation(local, tsit5())
+    np.testing.assert_array_equal(a.positions, scene.positions)
+    a.advance(1e-3, 1)
+    b.advance(1e-3, 1)
+    np.testing.assert_array_equal(a.positions[order], b.positions)
+    np.testing.assert_array_equal(a.velocities[order], b.velocities)
+    resumed = pickle.loads(pickle.dumps(a))
+    np.testing.assert_array_equal(resumed.positions, a.positions)
+    a.advance(1e-3, 1)
+    resumed.advance(1e-3, 1)
+    np.testing.assert_array_equal(resumed.positions, a.positions)
+    np.testing.assert_array_equal(resumed.velocities, a.velocities)
+    # A state set in the scene's numbers is read back as set.
+    state = a.state()
+    a.set_state(state)
+    np.testing.assert_array_equal(a.positions, state.positions)

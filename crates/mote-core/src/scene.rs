@@ -592,13 +592,16 @@ impl Scene {
                     *id ^= SWAPPED;
                 }
             }
-            let mut order: Vec<u32> = (0..links.len() as u32).collect();
-            order.sort_by_key(|&k| {
-                let l = &links[k as usize];
-                (l.a(), l.b())
-            });
-            *links = order.iter().map(|&k| links[k as usize]).collect();
-            self.spring_ids = order.iter().map(|&k| ids[k as usize]).collect();
+            // Sorted by (a, b, index): the order of a stable sort by endpoints, from an
+            // unstable sort of plain keys (an indirect sort by `links[k]` reads at random).
+            let mut keys: Vec<(u64, u32)> = links
+                .iter()
+                .enumerate()
+                .map(|(k, l)| (((l.a() as u64) << 32) | l.b() as u64, k as u32))
+                .collect();
+            keys.sort_unstable();
+            *links = keys.iter().map(|&(_, k)| links[k as usize]).collect();
+            self.spring_ids = keys.iter().map(|&(_, k)| ids[k as usize]).collect();
         }
         // Arrays shared with another scene are left as they are.
         fn shrink<T: Clone>(v: &mut Arc<Vec<T>>) {
@@ -621,11 +624,12 @@ impl Scene {
     ///
     /// An explicit step keeps each particle's force in a ring as long as the largest
     /// distance between a spring's endpoint numbers, and reads its springs' far ends from
-    /// memory, so a scene numbered along its springs steps faster: a cloth-316 numbered at
-    /// random 3.5 times, a cloth-1000 12 times (`benches/README.md`). A mesh read in its
-    /// mesher's order lies between. The physics is the same; only the order in which each
-    /// particle's forces add up changes, so trajectories agree to rounding, not bit for bit.
-    /// A scene already numbered along its springs (a grid in row order) gains nothing.
+    /// memory, so a scene numbered along its springs steps faster: a cloth-1000 numbered at
+    /// random 5 to 11 times (`benches/README.md`). The physics is the same; only the order
+    /// in which each particle's forces add up changes, so trajectories agree to rounding,
+    /// not bit for bit. A [`crate::Simulation`] does this itself for large scenes whose
+    /// springs join distant numbers, behind its API (see there); this is the same
+    /// renumbering, for a caller that wants the numbers, or smaller scenes.
     ///
     /// Refused with [`SceneError::RenumberedWithForces`] when the scene has user forces,
     /// whose particle numbers mote cannot change: renumber first, then add them.

@@ -98,7 +98,7 @@ impl Trajectory {
 
     /// Appends the simulation's current state as a frame.
     fn record(&mut self, sim: &Simulation) {
-        self.record_state(&sim.scene, &sim.state);
+        self.record_state(sim.scene(), sim.state());
     }
 
     /// Appends `state` of `scene` as a frame.
@@ -113,6 +113,15 @@ impl Trajectory {
 /// A scene being simulated: owns the scene, the current state and the integrator.
 ///
 /// A failed step leaves the state as it was before the step.
+///
+/// A scene of 10,000 particles or more whose springs join distant particle numbers (a mesh
+/// in its mesher's order; more than 4,096 apart) is stepped under numbers of its own, along
+/// its springs ([`Scene::renumbered`]), where that shortens them at least fourfold: the
+/// explicit sweep is then several times faster. Everything read back or given is in the
+/// scene's own numbers: [`Simulation::scene`], [`Simulation::state`],
+/// [`Simulation::set_state`], trajectories and the particle an error names. The steps differ
+/// from those under the scene's numbers only by rounding, since each particle's forces add up
+/// in another order; scenes with user forces are never renumbered.
 ///
 /// ```
 /// use mote_core::{BackwardEuler, Particle, Scene, Simulation, Spring, Vec3};
@@ -144,6 +153,115 @@ pub struct Simulation {
     state: State,
     next: State,
     integrator: Box<dyn Integrator>,
+    /// Where the steps run under numbers of their own: `scene`, `state` and `next` are in
+    /// those, and this holds the user's.
+    renumbering: Option<Box<Renumbering>>,
+}
+
+/// The user's view of a simulation stepped under numbers of its own.
+#[derive(Debug)]
+struct Renumbering {
+    /// `order[new] = old`: the user's number of each particle of the stepped scene.
+    order: Vec<usize>,
+    /// `at[old] = new`: the stepped number of each of the user's particles.
+    at: Vec<u32>,
+    /// Whether a step was taken since `state` was last brought in step.
+    dirty: bool,
+    /// The scene as given.
+    scene: Scene,
+    /// The current state in the user's numbers, kept in step with the stepped one.
+    state: State,
+    /// A dense-output sample in the user's numbers, once one is taken.
+    sample: Option<State>,
+}
+
+/// Particles from which a scene may be renumbered ([`Simulation`]).
+const RENUMBER_FROM: usize = 10_000;
+/// The largest distance between a spring's endpoint numbers above which a scene may be
+/// renumbered: below, the sweep's ring of force slots (and the far ends it reads) stay in
+/// the caches anyway.
+const RENUMBER_SPAN: usize = 4096;
+
+/// The largest distance between a spring's endpoint numbers.
+fn span(scene: &Scene) -> usize {
+    scene
+        .links()
+        .iter()
+        .map(|l| l.a().abs_diff(l.b()))
+        .max()
+        .unwrap_or(0)
+}
+
+/// `scene` renumbered along its springs with its order, where that pays (see [`Simulation`]).
+fn renumbering(scene: &Scene) -> Option<(Scene, Vec<usize>)> {
+    if scene.particle_count() < RENUMBER_FROM || scene.force_count() > 0 {
+        return None;
+    }
+    let before = span(scene);
+    if before <= RENUMBER_SPAN {
+        return None;
+    }
+    let (local, order) = scene.renumbered().ok()?;
+    (4 * span(&local) <= before).then_some((local, order))
+}
+
+/// Particles per chunk of the copy into the user's numbers on threads: large enough to
+/// keep the hand-over small against the random reads.
+const GATHER_CHUNK: usize = 8192;
+
+impl Renumbering {
+    /// Copies `stepped` (in the stepped numbers) into `user` (in the user's): a gather,
+    /// sequential writes and random reads, on rayon's threads for large scenes.
+    fn to_user(at: &[u32], stepped: &State, user: &mut State) {
+        use rayon::prelude::*;
+        user.set_time(stepped.time());
+        user.set_step(stepped.step());
+        let (xs, vs) = (stepped.positions(), stepped.velocities());
+        let (x, v) = user.parts_mut();
+        let copy = |(at, (x, v)): (&[u32], (&mut [Vec3], &mut [Vec3]))| {
+            for ((&k, x), v) in at.iter().zip(x).zip(v) {
+                *x = xs[k as usize];
+                *v = vs[k as usize];
+            }
+        };
+        if at.len() >= 2 * GATHER_CHUNK && rayon::current_num_threads() > 1 {
+            at.par_chunks(GATHER_CHUNK)
+                .zip(
+                    x.par_chunks_mut(GATHER_CHUNK)
+                        .zip(v.par_chunks_mut(GATHER_CHUNK)),
+                )
+                .for_each(copy);
+        } else {
+            copy((at, (x, v)));
+        }
+    }
+
+    /// Copies `user` (in the user's numbers) into `stepped` (in the stepped ones).
+    fn to_stepped(order: &[usize], user: &State, stepped: &mut State) {
+        stepped.set_time(user.time());
+        stepped.set_step(user.step());
+        let (x, v) = stepped.parts_mut();
+        for (new, &old) in order.iter().enumerate() {
+            x[new] = user.positions()[old];
+            v[new] = user.velocities()[old];
+        }
+    }
+
+    /// `error` with the particle it names in the user's numbers.
+    fn user_error(&self, error: StepError) -> StepError {
+        match error {
+            StepError::Diverged {
+                step,
+                particle,
+                quantity,
+            } => StepError::Diverged {
+                step,
+                particle: self.order[particle],
+                quantity,
+            },
+            other => other,
+        }
+    }
 }
 
 impl Simulation {
@@ -156,9 +274,25 @@ impl Simulation {
     /// As [`Simulation::new`], with an integrator chosen at run time.
     pub fn with_boxed(mut scene: Scene, mut integrator: Box<dyn Integrator>) -> Self {
         scene.order_springs();
+        let renumbering = renumbering(&scene).map(|(mut local, order)| {
+            local.order_springs();
+            let mut at = vec![0; order.len()];
+            for (new, &old) in order.iter().enumerate() {
+                at[old] = new as u32;
+            }
+            Box::new(Renumbering {
+                order,
+                at,
+                dirty: false,
+                state: scene.initial_state(),
+                sample: None,
+                scene: std::mem::replace(&mut scene, local),
+            })
+        });
         integrator.prepare(&scene);
         let state = scene.initial_state();
         Simulation {
+            renumbering,
             stability: StabilityCheck::default(),
             stable_dt: None,
             warned: false,
@@ -174,6 +308,34 @@ impl Simulation {
 
     /// Takes one step of `dt` \[s\].
     pub fn step(&mut self, dt: Real) -> Result<StepStats, StepError> {
+        let stats = self.step_unsynced(dt);
+        self.sync();
+        stats
+    }
+
+    /// Brings the state in the user's numbers in step with the stepped one, if a step was
+    /// taken since it last was (a renumbered simulation; see [`Simulation`]). Every public
+    /// method that steps ends with it.
+    fn sync(&mut self) {
+        let Some(r) = self.renumbering.as_mut().filter(|r| r.dirty) else {
+            return;
+        };
+        let (at, state, user) = (&r.at, &self.state, &mut r.state);
+        match pool(&self.pool, &self.scene) {
+            Some(pool) => pool.install(|| Renumbering::to_user(at, state, user)),
+            None => Renumbering::to_user(at, state, user),
+        }
+        r.dirty = false;
+    }
+
+    /// Appends the current state to `trajectory`, in the user's numbers.
+    fn record_into(&mut self, trajectory: &mut Trajectory) {
+        self.sync();
+        trajectory.record(self);
+    }
+
+    /// [`Simulation::step`], leaving the state in the user's numbers behind.
+    fn step_unsynced(&mut self, dt: Real) -> Result<StepStats, StepError> {
         if self.stability != StabilityCheck::Ignore && dt > self.stable_dt() {
             let stable_dt = self.stable_dt();
             let unstable = StepError::UnstableStep {
@@ -200,9 +362,18 @@ impl Simulation {
         let stats = match pool(&self.pool, scene) {
             Some(pool) => pool.install(|| integrator.step(scene, state, next, dt)),
             None => integrator.step(scene, state, next, dt),
-        }?;
+        }
+        .map_err(|e| self.user_error(e))?;
         self.commit(controller)?;
         Ok(stats)
+    }
+
+    /// `error` with the particle it names in the user's numbers.
+    fn user_error(&self, error: StepError) -> StepError {
+        match &self.renumbering {
+            Some(r) => r.user_error(error),
+            None => error,
+        }
     }
 
     /// Makes the step just written into `next` the current state, unless the energy guard
@@ -217,6 +388,9 @@ impl Simulation {
             return Err(error);
         }
         std::mem::swap(&mut self.state, &mut self.next);
+        if let Some(r) = &mut self.renumbering {
+            r.dirty = true;
+        }
         Ok(())
     }
 
@@ -319,10 +493,18 @@ impl Simulation {
             converged: true,
             ..Default::default()
         };
+        let mut failed = None;
         for _ in 0..steps {
-            total += self.step(dt)?;
+            match self.step_unsynced(dt) {
+                Ok(stats) => total += stats,
+                Err(error) => {
+                    failed = Some(error);
+                    break;
+                }
+            }
         }
-        Ok(total)
+        self.sync();
+        failed.map_or(Ok(total), Err)
     }
 
     /// Runs for `duration` \[s\], a whole number of steps of `dt` \[s\], recording the state
@@ -376,6 +558,19 @@ impl Simulation {
         duration: Real,
         dt: Real,
         record_every: u64,
+        keep_going: impl FnMut() -> bool,
+    ) -> Result<Trajectory, Box<FailedRun>> {
+        let run = self.run_while_unsynced(duration, dt, record_every, keep_going);
+        self.sync();
+        run
+    }
+
+    /// [`Simulation::run_while`], leaving the state in the user's numbers behind.
+    fn run_while_unsynced(
+        &mut self,
+        duration: Real,
+        dt: Real,
+        record_every: u64,
         mut keep_going: impl FnMut() -> bool,
     ) -> Result<Trajectory, Box<FailedRun>> {
         let failed = |error| {
@@ -404,17 +599,17 @@ impl Simulation {
         trajectory
             .reserve(self.state.particle_count(), steps / record_every + 1)
             .map_err(failed)?;
-        trajectory.record(self);
+        self.record_into(&mut trajectory);
         for k in 1..=steps {
             if !keep_going() {
                 break;
             }
-            match self.step(dt) {
+            match self.step_unsynced(dt) {
                 Ok(stats) => trajectory.stats += stats,
                 Err(error) => return Err(Box::new(FailedRun { trajectory, error })),
             }
             if k % record_every == 0 {
-                trajectory.record(self);
+                self.record_into(&mut trajectory);
             }
         }
         Ok(trajectory)
@@ -447,6 +642,19 @@ impl Simulation {
     /// # Ok(()) }
     /// ```
     pub fn run_sampled(
+        &mut self,
+        duration: Real,
+        dt: Option<Real>,
+        times: &[Real],
+        keep_going: impl FnMut() -> bool,
+    ) -> Result<Trajectory, Box<FailedRun>> {
+        let run = self.run_sampled_unsynced(duration, dt, times, keep_going);
+        self.sync();
+        run
+    }
+
+    /// [`Simulation::run_sampled`], leaving the state in the user's numbers behind.
+    fn run_sampled_unsynced(
         &mut self,
         duration: Real,
         dt: Option<Real>,
@@ -514,18 +722,18 @@ impl Simulation {
         };
         let mut next = counts.iter().peekable();
         while next.next_if_eq(&&0).is_some() {
-            trajectory.record(self);
+            self.record_into(&mut trajectory);
         }
         for k in 1..=steps {
             if !keep_going() {
                 break;
             }
-            match self.step(dt) {
+            match self.step_unsynced(dt) {
                 Ok(stats) => trajectory.stats += stats,
                 Err(error) => return Err(Box::new(FailedRun { trajectory, error })),
             }
             while next.next_if_eq(&&k).is_some() {
-                trajectory.record(self);
+                self.record_into(&mut trajectory);
             }
         }
         Ok(trajectory)
@@ -542,7 +750,7 @@ impl Simulation {
     ) -> Result<Trajectory, Box<FailedRun>> {
         let mut pending = times.iter().copied().peekable();
         while pending.next_if(|&t| t <= self.state.time()).is_some() {
-            trajectory.record(self);
+            self.record_into(&mut trajectory);
         }
         let mut sample = self.state.clone();
         while self.state.time() < t_end {
@@ -557,6 +765,7 @@ impl Simulation {
                 Some(pool) => pool.install(|| integrator.step_free(scene, state, next, t_end, at)),
                 None => integrator.step_free(scene, state, next, t_end, at),
             }
+            .map_err(|e| self.user_error(e))
             .and_then(|stats| self.commit(controller).map(|()| stats));
             match result {
                 Ok(stats) => trajectory.stats += stats,
@@ -564,30 +773,38 @@ impl Simulation {
             }
             while let Some(t) = pending.next_if(|&t| t <= self.state.time()) {
                 if t == self.state.time() {
-                    trajectory.record(self);
+                    self.record_into(&mut trajectory);
                     continue;
                 }
                 if let Err(error) = self.integrator.interpolate(t, &mut sample) {
+                    let error = self.user_error(error);
                     return Err(Box::new(FailedRun { trajectory, error }));
                 }
-                trajectory.record_state(&self.scene, &sample);
+                match &mut self.renumbering {
+                    Some(r) => {
+                        let user = r.sample.get_or_insert_with(|| r.state.clone());
+                        Renumbering::to_user(&r.at, &sample, user);
+                        trajectory.record_state(&r.scene, user);
+                    }
+                    None => trajectory.record_state(&self.scene, &sample),
+                }
             }
         }
         // Times a rounding past the end.
         while pending.next().is_some() {
-            trajectory.record(self);
+            self.record_into(&mut trajectory);
         }
         Ok(trajectory)
     }
 
-    /// The scene.
+    /// The scene, as given.
     pub fn scene(&self) -> &Scene {
-        &self.scene
+        self.renumbering.as_ref().map_or(&self.scene, |r| &r.scene)
     }
 
     /// The current state.
     pub fn state(&self) -> &State {
-        &self.state
+        self.renumbering.as_ref().map_or(&self.state, |r| &r.state)
     }
 
     /// Replaces the current state (e.g. to resume from a checkpoint); refuses a state that
@@ -600,7 +817,14 @@ impl Simulation {
         if let Some((particle, quantity)) = state.first_non_finite() {
             return Err(StepError::InvalidState { particle, quantity });
         }
-        self.state = state;
+        match &mut self.renumbering {
+            Some(r) => {
+                Renumbering::to_stepped(&r.order, &state, &mut self.state);
+                r.state = state;
+                r.dirty = false;
+            }
+            None => self.state = state,
+        }
         Ok(())
     }
 
@@ -637,12 +861,12 @@ impl Simulation {
 
     /// Energy of the current state.
     pub fn energy(&self) -> Energy {
-        diagnostics::energy(&self.scene, &self.state)
+        diagnostics::energy(self.scene(), self.state())
     }
 
     /// Linear momentum of the current state [kg m/s].
     pub fn momentum(&self) -> Vec3 {
-        diagnostics::momentum(&self.scene, &self.state)
+        diagnostics::momentum(self.scene(), self.state())
     }
 }
 

@@ -815,9 +815,10 @@ impl PyScene {
     /// particle ``order[i]`` of this one. Spring ``s`` is still spring ``s``; masses, pins,
     /// radii, colliders and settings come along. An explicit step on a scene whose springs
     /// join distant numbers (a mesh in its mesher's order) runs several times faster
-    /// renumbered; trajectories agree to rounding. Results in this scene's numbering:
-    /// ``x = np.empty_like(y); x[order] = y``. Raises ``SceneError`` on a scene with
-    /// Python forces (they index particles): renumber first, then add them.
+    /// renumbered; trajectories agree to rounding. A ``Simulation`` of 10,000 particles or
+    /// more does this itself behind its API; this gives the numbers. Results in this
+    /// scene's numbering: ``x = np.empty_like(y); x[order] = y``. Raises ``SceneError`` on
+    /// a scene with Python forces (they index particles): renumber first, then add them.
     fn renumbered<'py>(&self, py: Python<'py>) -> PyResult<(PyScene, Bound<'py, PyArray1<i64>>)> {
         errors::guard(py, "Scene.renumbered", || {
             let (scene, order) = self.inner.renumbered().map_err(|e| errors::scene(py, e))?;
