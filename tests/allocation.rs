@@ -5,6 +5,8 @@
 
 #![cfg(all(feature = "implicit", feature = "collision"))]
 
+mod common;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -134,6 +136,33 @@ fn no_step_allocates() {
         assert_eq!(count, 0, "{name}");
         assert_eq!(stats.factorizations, 0, "{name}");
     }
+}
+
+/// A simulation that steps a scene under numbers of its own (cloth-150 numbered at random:
+/// 22,500 particles, so the sweep and the copy back into the scene's numbers run on rayon's
+/// threads) allocates no buffer per `step` or `advance` either. What the calling thread does
+/// allocate is rayon's: each hand-over of work to the pool from outside it takes a slot of the
+/// pool's injector queue (crossbeam-deque's `Injector`), which allocates a block of 63 slots
+/// when one fills; a step hands over at most two jobs (the sweep and the copy), so at most
+/// one allocation per 31 steps, against one or more per step for a buffer of mote's.
+#[test]
+fn a_renumbered_simulation_allocates_nothing_per_step() {
+    let cloth = problems::cloth(150, 1e3).unwrap();
+    let scene = common::relabelled(&cloth, &common::shuffle(cloth.particle_count(), 5));
+    let mut sim = mote::Simulation::new(scene, SymplecticEuler::new());
+    sim.advance(1e-5, WARM_UP as u64).unwrap();
+    let steps = 126;
+    let before = allocations();
+    for _ in 0..steps / 2 {
+        sim.step(1e-5).unwrap();
+    }
+    sim.advance(1e-5, steps / 2).unwrap();
+    let count = allocations() - before;
+    assert!(
+        count <= 2 * steps / 63 + 1,
+        "{count} allocations in {steps} steps"
+    );
+    assert_eq!(sim.state().step(), WARM_UP as u64 + steps);
 }
 
 /// A simulation made from (a clone of) a scene shares the scene's particle and spring arrays:

@@ -111,3 +111,43 @@ pub fn unit_cube() -> (Vec<Vec3>, Vec<[usize; 3]>) {
     ];
     (vertices, faces)
 }
+
+/// A permutation of `0..n` from a seeded Fisher–Yates shuffle (a 64-bit LCG).
+pub fn shuffle(n: usize, seed: u64) -> Vec<usize> {
+    let mut p: Vec<usize> = (0..n).collect();
+    let mut s = seed;
+    for i in (1..n).rev() {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        p.swap(i, (s >> 33) as usize % (i + 1));
+    }
+    p
+}
+
+#[cfg(feature = "collision")]
+/// `scene` with particle `i` renamed `label[i]`, its springs listed in the same order, every
+/// fourth particle with a radius of its own, and its colliders.
+pub fn relabelled(scene: &Scene, label: &[usize]) -> Scene {
+    let state = scene.initial_state();
+    let mut particles = vec![Particle::new(Vec3::zeros()); label.len()];
+    for (i, &l) in label.iter().enumerate() {
+        let p = Particle::new(state.positions()[i])
+            .with_velocity(Vec3::new(0.0, 0.0, 0.01 * (i % 7) as Real))
+            .with_mass(scene.masses()[i])
+            .with_radius(if i % 4 == 0 { 0.002 } else { 0.0 });
+        particles[l] = if scene.is_pinned(i) { p.pinned() } else { p };
+    }
+    let mut out = Scene::new();
+    out.set_gravity(scene.gravity()).unwrap();
+    out.add_particles(particles).unwrap();
+    out.add_springs(scene.springs().map(|s| Spring {
+        a: label[s.a],
+        b: label[s.b],
+        ..s
+    }))
+    .unwrap();
+    out.add_colliders(scene.colliders().iter().cloned())
+        .unwrap();
+    out
+}
