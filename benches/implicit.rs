@@ -5,15 +5,19 @@
 //! more solve with the factor), the worst position error the steps left relative to the
 //! smallest rest length (`StepStats::error_estimate`), and how many steps converged.
 //!
-//! `MOTE_BENCH_N` (default `32,100`), `MOTE_BENCH_K` (default `1e3,1e5,1e7,1e9`) and
-//! `MOTE_BENCH_VARIANTS` (default `default,residual,linearized`) choose the cells. The
-//! variants:
+//! `MOTE_BENCH_SCENE` (`cloth`, the default, or `block`: `problems::hanging_block`, a soft
+//! lattice block hanging from its top face, for factor reuse), `MOTE_BENCH_N` (default
+//! `32,100`: the cloth's or the block's side in particles), `MOTE_BENCH_K` (default
+//! `1e3,1e5,1e7,1e9`) and `MOTE_BENCH_VARIANTS` (default `default,residual,linearized`)
+//! choose the cells. The variants:
 //! - `default`: `NewtonOptions::default()`, the position rule (1e-6 of the smallest rest
 //!   length, measured before the step stops);
 //! - `residual`: the stopping rule before issue 12, a relative residual of 1e-8 with no
 //!   position rule (its error is measured after each step: one more assembly, factorisation
 //!   and solve, inside the time);
-//! - `linearized`: one iteration (Baraff–Witkin), error measured after the step.
+//! - `linearized`: one iteration (Baraff–Witkin), error measured after the step;
+//! - `reuse`: `default` with `NewtonOptions::reuse_factor` (the factor held across steps, each
+//!   step's error measured by conjugate gradients on it).
 //!
 //! Criterion is not used here: a step takes from milliseconds to many seconds, and the
 //! counters matter as much as the time.
@@ -44,23 +48,41 @@ fn variant(name: &str) -> NewtonOptions {
             estimate_error: true,
             ..NewtonOptions::linearized()
         },
+        "reuse" => NewtonOptions {
+            reuse_factor: true,
+            ..measured
+        },
         other => panic!("MOTE_BENCH_VARIANTS: unknown variant {other:?}"),
     }
 }
 
 fn main() {
+    let block = match std::env::var("MOTE_BENCH_SCENE").as_deref() {
+        Err(_) | Ok("cloth") => false,
+        Ok("block") => true,
+        Ok(other) => panic!("MOTE_BENCH_SCENE: unknown scene {other:?} (cloth or block)"),
+    };
     let sizes: Vec<usize> = list("MOTE_BENCH_N", "32,100");
     let stiffnesses: Vec<f64> = list("MOTE_BENCH_K", "1e3,1e5,1e7,1e9");
     let variants: Vec<String> = list("MOTE_BENCH_VARIANTS", "default,residual,linearized");
     let steps: usize = list("MOTE_BENCH_STEPS", "30")[0];
     println!(
-        "| N | k [N] | variant | ms/step median | ms/step mean | Newton its/step | factorisations/step | CG its/step | worst error / l_min | converged |"
+        "| scene | k [N] | variant | ms/step median | ms/step mean | Newton its/step | factorisations/step | CG its/step | worst error / l_min | converged |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for &n in &sizes {
-        let smallest_rest_length = 1.0 / (n - 1) as f64;
+        let (label, side) = if block {
+            (format!("block-{n}"), problems::BLOCK_SIDE)
+        } else {
+            (format!("cloth-{n}"), 1.0)
+        };
+        let smallest_rest_length = side / (n - 1) as f64;
         for &k in &stiffnesses {
-            let scene = problems::cloth(n, k).expect("a valid cloth");
+            let scene = if block {
+                problems::hanging_block(n, k).expect("a valid block")
+            } else {
+                problems::cloth(n, k).expect("a valid cloth")
+            };
             for name in &variants {
                 let mut method = BackwardEuler::new(variant(name));
                 method.prepare(&scene);
@@ -91,7 +113,7 @@ fn main() {
                 let per = |c: u64| c as f64 / taken;
                 let worst = total.error_estimate.unwrap_or(f64::NAN) / smallest_rest_length;
                 println!(
-                    "| {n} | {k:.0e} | {name} | {median:.1} | {mean:.1} | {:.2} | {:.2} | {:.1} | {worst:.1e} | {converged} of {steps}{} |",
+                    "| {label} | {k:.0e} | {name} | {median:.1} | {mean:.1} | {:.2} | {:.2} | {:.1} | {worst:.1e} | {converged} of {steps}{} |",
                     per(total.newton_iterations),
                     per(total.factorizations),
                     per(total.linear_iterations),

@@ -12,7 +12,7 @@ use std::cell::Cell;
 
 use mote::{
     BackwardEuler, ForwardEuler, ImplicitMidpoint, Integrator, LinearSolver, NewtonOptions, Rk4,
-    State, StepStats, SymplecticEuler, VelocityVerlet, problems,
+    Scene, State, StepStats, SymplecticEuler, VelocityVerlet, problems,
 };
 
 struct Counting;
@@ -58,11 +58,15 @@ const WARM_UP: usize = 10;
 const COUNTED: usize = 20;
 
 /// Returns the allocations and the work of those steps.
-fn allocations_per_step(mut method: Box<dyn Integrator>, dt: f64) -> (u64, StepStats) {
-    let scene = problems::cloth_on_sphere(12, 1e3).unwrap();
+fn allocations_per_step(method: Box<dyn Integrator>, dt: f64) -> (u64, StepStats) {
+    allocations_on(&problems::cloth_on_sphere(12, 1e3).unwrap(), method, dt)
+}
+
+/// [`allocations_per_step`] on `scene`.
+fn allocations_on(scene: &Scene, mut method: Box<dyn Integrator>, dt: f64) -> (u64, StepStats) {
     let (mut state, mut next): (State, State) = (scene.initial_state(), scene.initial_state());
     let mut step = |method: &mut Box<dyn Integrator>| {
-        let stats = method.step(&scene, &state, &mut next, dt).unwrap();
+        let stats = method.step(scene, &state, &mut next, dt).unwrap();
         std::mem::swap(&mut state, &mut next);
         stats
     };
@@ -125,6 +129,19 @@ fn no_step_allocates() {
     // contacts.
     assert!(work.projection_fallbacks > 0 && work.line_search_backtracks > 0);
     assert!(work.linear_iterations > 0 && work.error_estimates > 0 && work.contacts > 0);
+    // Factor reuse, on the scene it serves: the counted steps take no factorisation, and
+    // measure their error by conjugate gradients on the held factor.
+    let reused = NewtonOptions {
+        reuse_factor: true,
+        ..measured
+    };
+    let block = problems::hanging_block(6, 10.0).unwrap();
+    let (count, stats) = allocations_on(&block, Box::new(BackwardEuler::new(reused)), 1.0 / 60.0);
+    assert_eq!(count, 0, "backward Euler, factor reused");
+    assert!(
+        stats.factorizations == 0 && stats.linear_iterations > 0,
+        "{stats:?}"
+    );
     let explicit: [(&str, Box<dyn Integrator>); 4] = [
         ("forward Euler", Box::new(ForwardEuler::new())),
         ("symplectic Euler", Box::new(SymplecticEuler::new())),

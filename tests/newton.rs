@@ -470,3 +470,88 @@ fn a_held_factor_is_refactorised_when_dt_changes() {
         );
     }
 }
+
+/// Factor reuse (`NewtonOptions::reuse_factor`) on the scene it is for: a soft block hanging
+/// from its top face (`problems::hanging_block`, 216 particles, a jelly at k = 10), released
+/// at rest, 30 steps of 1/60 s. With reuse the whole run takes one factorisation (the first
+/// step's start), against one per step and one more without (31: each step's measurement
+/// factorises the matrix at its end); every step is measured within the position bound of
+/// 1e-6 of the smallest rest length; and the two runs end within that bound, summed over the
+/// steps and both runs, of each other (measured: 1.5e-9 m, against 1.7e-6 m).
+#[test]
+fn a_reused_factor_serves_a_hanging_block_for_many_steps() {
+    let n = 6;
+    let bound = 1e-6 * problems::BLOCK_SIDE / (n - 1) as f64;
+    let steps = 30;
+    let run = |reuse_factor: bool| {
+        let options = NewtonOptions {
+            estimate_error: true,
+            reuse_factor,
+            ..Default::default()
+        };
+        let scene = problems::hanging_block(n, 10.0).unwrap();
+        let mut sim = Simulation::new(scene, BackwardEuler::new(options));
+        let mut factorizations = 0;
+        for step in 1..=steps {
+            let stats = sim.step(1.0 / 60.0).unwrap();
+            let error = stats.error_estimate.expect("asked for");
+            assert!(
+                stats.converged && error <= bound,
+                "reuse {reuse_factor}, step {step}: error {error:e} m"
+            );
+            factorizations += stats.factorizations;
+        }
+        (factorizations, sim.state().positions().to_vec())
+    };
+    let (without, plain) = run(false);
+    let (with, reused) = run(true);
+    assert_eq!((without, with), (steps as u64 + 1, 1));
+    let apart = plain
+        .iter()
+        .zip(&reused)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(apart <= 2.0 * steps as f64 * bound, "{apart:e} m apart");
+    // The block moved: its bottom sagged by millimetres, 1e4 times the bound.
+    let low = reused.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
+    assert!(low < 1.0 - 1e-3, "lowest particle at {low} m");
+}
+
+/// A factor held under reuse is of the matrix at one `h`: a step of another size factorises
+/// its own at its start (one factorisation, which its measurement then reuses) and lands
+/// where a new simulation started from the same state does, bit for bit; the held factor of
+/// the old `h` would have led the iteration elsewhere.
+#[test]
+fn a_reused_factor_is_refactorised_when_dt_changes() {
+    let options = NewtonOptions {
+        reuse_factor: true,
+        ..Default::default()
+    };
+    let make = || {
+        Simulation::new(
+            problems::hanging_block(5, 10.0).unwrap(),
+            BackwardEuler::new(options),
+        )
+    };
+    let mut run = make();
+    run.advance(1e-2, 10).unwrap();
+    assert_eq!(run.step(1e-2).unwrap().factorizations, 0, "unchanged dt");
+    for dt in [2e-2, 5e-3] {
+        let mut fresh = make();
+        fresh.set_state(run.state().clone()).unwrap();
+        let expected = fresh.step(dt).unwrap();
+        let stats = run.step(dt).unwrap();
+        assert_eq!(stats.factorizations, 1, "dt = {dt}");
+        assert_eq!(stats.factorizations, expected.factorizations, "dt = {dt}");
+        assert_eq!(
+            run.state().positions(),
+            fresh.state().positions(),
+            "dt = {dt}"
+        );
+        assert_eq!(
+            run.state().velocities(),
+            fresh.state().velocities(),
+            "dt = {dt}"
+        );
+    }
+}

@@ -313,6 +313,7 @@ class NewtonOptions:
         linear_solver: LinearSolver = ...,
         accept_unconverged: bool = False,
         estimate_error: bool = False,
+        reuse_factor: bool = False,
     ) -> "NewtonOptions": ...
     @staticmethod
     def linearized() -> "NewtonOptions": ...
@@ -334,6 +335,8 @@ class NewtonOptions:
     def accept_unconverged(self) -> bool: ...
     @property
     def estimate_error(self) -> bool: ...
+    @property
+    def reuse_factor(self) -> bool: ...
 
 @final
 class BackwardEuler:

@@ -6,7 +6,7 @@ from ._mote import Scene
 
 GRAVITY = (0.0, -9.8, 0.0)
 
-__all__ = ["GRAVITY", "cloth", "damped_cloth", "cloth_on_sphere", "chain"]
+__all__ = ["GRAVITY", "cloth", "damped_cloth", "cloth_on_sphere", "chain", "hanging_block"]
 
 
 def _problem(name: str, *args: float) -> Scene:
@@ -39,3 +39,13 @@ def chain(n: int, stiffness: float, damping: float, mass: float, spacing: float)
     by springs of ``stiffness`` [N per unit strain], ``damping`` [N s/m] and rest length
     ``spacing`` [m], initially at rest length."""
     return _problem("chain", n, stiffness, damping, mass, spacing)
+
+
+def hanging_block(n: int, stiffness: float = 10.0) -> Scene:
+    """A soft block hanging from its top face: n x n x n particles on a cubic lattice of side
+    0.2 m from (0, 1, 0), 8 kg in all, its top face (y = 1.2) pinned; springs along the
+    lattice's edges and the diagonals of every face, of ``stiffness`` [N per unit strain] and
+    damping 0.01 N s/m, at rest length; gravity -9.8 m/s^2. Particle (i, j, l) has index
+    (i n + j) n + l. Released at rest, it stretches, wobbles and settles: a scene whose Newton
+    matrix changes slowly, for ``NewtonOptions(reuse_factor=True)``."""
+    return _problem("hanging_block", n, stiffness)

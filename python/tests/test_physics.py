@@ -2,6 +2,7 @@
 apex heights, momentum conservation, and the projectile."""
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -115,6 +116,32 @@ def test_the_position_error_a_step_leaves_is_measured_and_within_the_default_bou
     assert mote.Simulation(mote.problems.cloth(4), "symplectic_euler").step(1e-5).error_estimate is None
     with pytest.raises(mote.InputError, match="position_tolerance"):
         mote.NewtonOptions(position_tolerance=-1.0)
+
+
+def test_a_reused_factor_keeps_every_step_within_the_bound():
+    # A jelly block (216 particles) hanging from its top face, released at rest: with
+    # reuse_factor backward Euler factorises once (the first step's start) and measures each
+    # step's error by conjugate gradients on that factor; without, once per step and once
+    # more. Each step's error is within 1e-6 of the smallest rest length, 0.2/5 m, and the two
+    # runs end within that bound summed over the steps and both runs.
+    n, steps = 6, 30
+    bound = 1e-6 * 0.2 / (n - 1)
+    ends, factorizations = [], []
+    for reuse in (False, True):
+        options = mote.NewtonOptions(estimate_error=True, reuse_factor=reuse)
+        assert options.reuse_factor == reuse and "reuse_factor=" + str(reuse) in repr(options)
+        assert pickle.loads(pickle.dumps(options)) == options
+        sim = mote.Simulation(mote.problems.hanging_block(n, 10.0), mote.BackwardEuler(options))
+        total = 0
+        for _ in range(steps):
+            stats = sim.step(1 / 60)
+            assert stats.converged and 0 <= stats.error_estimate <= bound
+            total += stats.factorizations
+        factorizations.append(total)
+        ends.append(sim.positions)
+    assert factorizations == [steps + 1, 1]
+    assert np.abs(ends[0] - ends[1]).max() <= 2 * steps * bound
+    assert ends[1][:, 1].min() < 1.0 - 1e-3  # the block sagged by millimetres
 
 
 def _shuffled_cloth(n, seed=7):

@@ -121,6 +121,93 @@ fn cloth_grid(n: usize, stiffness: Real, damping: Real, pinned: bool) -> Result<
     Ok(scene)
 }
 
+/// Side of the block of [`hanging_block`] \[m\].
+pub const BLOCK_SIDE: Real = 0.2;
+/// Density of the block of [`hanging_block`] \[kg/m^3\] (a jelly's, about water's).
+pub const BLOCK_DENSITY: Real = 1000.0;
+/// Damping \[N s/m\] of every spring of [`hanging_block`].
+pub const BLOCK_DAMPING: Real = 0.01;
+
+/// A soft block hanging from its top face: `n x n x n` particles on a cubic lattice of side
+/// [`BLOCK_SIDE`] (spacing `BLOCK_SIDE/(n-1)`), from (0, 1, 0) to (0.2, 1.2, 0.2), each of mass
+/// `BLOCK_DENSITY BLOCK_SIDE^3 / n^3` (8 kg in all); the particles of its top face (y = 1.2)
+/// pinned; springs along the lattice's edges and both diagonals of every face (about
+/// `9 n^3`), stiffness `stiffness` [N per unit strain] and damping [`BLOCK_DAMPING`], resting
+/// at their initial lengths; gravity (0, -9.8, 0). Released at rest, it stretches under its
+/// weight, wobbles and settles: at `stiffness = 10` like a jelly (its bottom sags by 6 mm at
+/// `n = 8` and 1.5 mm at `n = 16`, where more springs share the load), at `1e4` like a stiff
+/// rubber (3 um at `n = 12`). Particle (i, j, l) at (i s, 1 + j s, l s) has index
+/// `(i n + j) n + l`.
+///
+/// A graph of another shape than cloth's for the implicit benchmarks (issue 12): a 3-D
+/// lattice, whose Cholesky factor fills far more than a sheet's, and whose Newton matrix
+/// changes slowly once the first wobble has passed.
+///
+/// ```
+/// let scene = mote_core::problems::hanging_block(6, 1e4)?;
+/// assert_eq!(scene.particle_count(), 216);
+/// // 3 n^2 (n-1) edges and 6 n (n-1)^2 face diagonals.
+/// assert_eq!(scene.spring_count(), 3 * 36 * 5 + 6 * 6 * 25);
+/// assert_eq!(scene.inverse_masses().iter().filter(|&&w| w == 0.0).count(), 36);
+/// # Ok::<(), mote_core::SceneError>(())
+/// ```
+pub fn hanging_block(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
+    if n < 2 {
+        return Err(SceneError::InvalidParameter {
+            name: "block size n (at least 2)",
+            value: n as Real,
+        });
+    }
+    let s = BLOCK_SIDE / (n - 1) as Real;
+    let mass = BLOCK_DENSITY * BLOCK_SIDE.powi(3) / (n * n * n) as Real;
+    let id = |i: usize, j: usize, l: usize| (i * n + j) * n + l;
+    let mut scene = Scene::new();
+    scene.set_gravity(GRAVITY)?;
+    let mut particles = Vec::with_capacity(n * n * n);
+    for i in 0..n {
+        for j in 0..n {
+            for l in 0..n {
+                let at = Vec3::new(i as Real * s, 1.0 + j as Real * s, l as Real * s);
+                let p = Particle::new(at).with_mass(mass);
+                particles.push(if j == n - 1 { p.pinned() } else { p });
+            }
+        }
+    }
+    scene.add_particles(particles)?;
+    // Forward neighbours: the three edges, and both diagonals of the three faces.
+    const STEPS: [(isize, isize, isize); 9] = [
+        (1, 0, 0),
+        (0, 1, 0),
+        (0, 0, 1),
+        (1, 1, 0),
+        (1, -1, 0),
+        (1, 0, 1),
+        (1, 0, -1),
+        (0, 1, 1),
+        (0, 1, -1),
+    ];
+    let inside = |c: usize, d: isize| c.checked_add_signed(d).filter(|&c| c < n);
+    let mut springs = Vec::with_capacity(9 * n * n * n);
+    for i in 0..n {
+        for j in 0..n {
+            for l in 0..n {
+                for (di, dj, dl) in STEPS {
+                    if let (Some(a), Some(b), Some(c)) =
+                        (inside(i, di), inside(j, dj), inside(l, dl))
+                    {
+                        springs.push(
+                            Spring::new(id(i, j, l), id(a, b, c), stiffness)
+                                .with_damping(BLOCK_DAMPING),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    scene.add_springs(springs)?;
+    Ok(scene)
+}
+
 /// A chain of `n` particles of mass `mass` \[kg\] hanging in -y from a pinned anchor at the
 /// origin (particle 0), joined by springs of stiffness `stiffness` [N per unit strain],
 /// damping `damping` [N s/m] and rest length `spacing` \[m\], initially at rest length (so it

@@ -263,8 +263,10 @@ impl PyLinearSolver {
 /// residual (default 0: its round-off floor), `absolute_tolerance` [m/s], `max_iterations` per
 /// step, the backtracking `line_search`, the `hessian` and `linear_solver` choices, whether to
 /// `accept_unconverged` steps (then `StepStats.converged` is False) instead of raising
-/// `ConvergenceError`, and whether to `estimate_error` after each step (into
-/// `StepStats.error_estimate` [m]).
+/// `ConvergenceError`, whether to `estimate_error` after each step (into
+/// `StepStats.error_estimate` [m]), and whether backward Euler may `reuse_factor` across steps
+/// (measuring each step's error by conjugate gradients on the held factor; a run resumed from
+/// a saved state then differs within the error bound, not bit for bit).
 #[pyclass(name = "NewtonOptions", module = "mote", frozen, eq, from_py_object)]
 #[derive(Clone, Copy, PartialEq)]
 pub struct PyNewtonOptions(pub NewtonOptions);
@@ -272,7 +274,7 @@ pub struct PyNewtonOptions(pub NewtonOptions);
 #[pymethods]
 impl PyNewtonOptions {
     #[new]
-    #[pyo3(signature = (*, position_tolerance = 1e-6, tolerance = 0.0, absolute_tolerance = 0.0, max_iterations = 2000, line_search = true, hessian = PyHessian::ExactWithFallback, linear_solver = PyLinearSolver(LinearSolver::Cholesky), accept_unconverged = false, estimate_error = false))]
+    #[pyo3(signature = (*, position_tolerance = 1e-6, tolerance = 0.0, absolute_tolerance = 0.0, max_iterations = 2000, line_search = true, hessian = PyHessian::ExactWithFallback, linear_solver = PyLinearSolver(LinearSolver::Cholesky), accept_unconverged = false, estimate_error = false, reuse_factor = false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -285,6 +287,7 @@ impl PyNewtonOptions {
         linear_solver: PyLinearSolver,
         accept_unconverged: bool,
         estimate_error: bool,
+        reuse_factor: bool,
     ) -> PyResult<Self> {
         let bad = |name: &str, value: String| errors::input(py, format!("{name}: {value}"));
         if !(position_tolerance.is_finite() && position_tolerance >= 0.0) {
@@ -318,6 +321,7 @@ impl PyNewtonOptions {
             linear_solver: linear_solver.0,
             accept_unconverged,
             estimate_error,
+            reuse_factor,
         }))
     }
 
@@ -364,11 +368,15 @@ impl PyNewtonOptions {
     fn estimate_error(&self) -> bool {
         self.0.estimate_error
     }
+    #[getter]
+    fn reuse_factor(&self) -> bool {
+        self.0.reuse_factor
+    }
 
     fn __repr__(&self) -> String {
         let o = &self.0;
         format!(
-            "mote.NewtonOptions(position_tolerance={:e}, tolerance={:e}, absolute_tolerance={:e}, max_iterations={}, line_search={}, hessian=mote.Hessian.{}, linear_solver={}, accept_unconverged={}, estimate_error={})",
+            "mote.NewtonOptions(position_tolerance={:e}, tolerance={:e}, absolute_tolerance={:e}, max_iterations={}, line_search={}, hessian=mote.Hessian.{}, linear_solver={}, accept_unconverged={}, estimate_error={}, reuse_factor={})",
             o.position_tolerance,
             o.tolerance,
             o.absolute_tolerance,
@@ -385,6 +393,7 @@ impl PyNewtonOptions {
                 "False"
             },
             if o.estimate_error { "True" } else { "False" },
+            if o.reuse_factor { "True" } else { "False" },
         )
     }
 
@@ -400,6 +409,7 @@ impl PyNewtonOptions {
         d.set_item("linear_solver", PyLinearSolver(o.linear_solver))?;
         d.set_item("accept_unconverged", o.accept_unconverged)?;
         d.set_item("estimate_error", o.estimate_error)?;
+        d.set_item("reuse_factor", o.reuse_factor)?;
         (PyTuple::empty(py), d).into_pyobject(py)
     }
 }

@@ -546,7 +546,8 @@ impl PyScene {
     }
 
     /// Makes this empty scene Rust's ready-made scene `name` of `mote_core::problems`
-    /// ("cloth", "damped_cloth", "cloth_on_sphere", "chain") with its numeric arguments
+    /// ("cloth", "damped_cloth", "cloth_on_sphere", "chain", "hanging_block") with its numeric
+    /// arguments
     /// (see `mote.problems`).
     fn _problem(&mut self, py: Python<'_>, name: &str, values: Vec<Real>) -> PyResult<()> {
         errors::guard(py, "Scene._problem", || {
@@ -589,9 +590,13 @@ impl PyScene {
                     n(5)?;
                     problems::chain(count(values[0], "n")?, values[1], values[2], values[3], values[4])
                 }
+                "hanging_block" => {
+                    n(2)?;
+                    problems::hanging_block(count(values[0], "n")?, values[1])
+                }
                 other => {
                     return Err(convert::input(format!(
-                        "problem: unknown {other:?}; expected 'cloth', 'damped_cloth', 'cloth_on_sphere' or 'chain'"
+                        "problem: unknown {other:?}; expected 'cloth', 'damped_cloth', 'cloth_on_sphere', 'chain' or 'hanging_block'"
                     )));
                 }
             }

@@ -11,11 +11,18 @@ use crate::math::{Mat3, Real, Vec3, outer};
 use crate::scene::Scene;
 use crate::stats::StepStats;
 
+use super::newton_cg::truncated_cg;
 use super::{Hessian, LinearSolver, NewtonSolver, StepProblem};
 
 /// The conjugate gradients taking over from a Cholesky factor whose fill is dense (see
 /// [`LinearSolver::Cholesky`]): relative tolerance and iteration cap.
 const DENSE_FILL_CG: (Real, usize) = (1e-8, 1000);
+
+/// The conjugate gradients of an error measurement on a held factor
+/// ([`NewtonSolver::error_on_held_factor`]): relative tolerance in the factor's norm, and the
+/// iteration cap past which a new factor is the cheaper measurement. A factor that still
+/// models the matrix reaches 1e-1 in one or two iterations.
+const HELD_CG: (Real, usize) = (1e-1, 4);
 
 impl NewtonSolver {
     /// Assembles the full matrix `H` at the current iterate and factorises it, or, where it
@@ -113,8 +120,53 @@ impl NewtonSolver {
         }
         if p.scene.force_count() == 0 && self.cholesky.is_some() {
             self.measured = Some(p.h);
+            self.held = Some(p.h);
         }
         Ok(p.dt * self.correction_norm())
+    }
+
+    /// [`Self::error_estimate`] without a factorisation, for [`NewtonOptions::reuse_factor`]
+    /// (super::NewtonOptions): the correction of this iterate's projected system (at the
+    /// tensions of the lengths) by conjugate gradients preconditioned by the held factor,
+    /// where the factor is a measurement's for this `h` and the iteration reaches
+    /// [`HELD_CG`]'s tolerance. The error is taken as `dt |x| + dt |z|` (the iterate and its
+    /// preconditioned residual, the correction still to come) in the largest component, so
+    /// the unfinished part counts in full. `None` where it does not apply or converge: then
+    /// the caller measures with a new factor.
+    pub(super) fn error_on_held_factor(
+        &mut self,
+        p: &StepProblem<'_>,
+        stats: &mut StepStats,
+    ) -> Option<Real> {
+        if !self.options.reuse_factor || self.held != Some(p.h) || p.scene.force_count() > 0 {
+            return None;
+        }
+        self.set_gradient(p);
+        self.assemble_at_lengths(p, stats);
+        let cholesky = self.cholesky.as_mut()?;
+        let started = Instant::now();
+        self.newton_step.copy_from_slice(&self.gradient);
+        cholesky.solve_in_place(&mut self.newton_step);
+        let blocks = &self.blocks;
+        let (iterations, converged) = truncated_cg(
+            |p, q| blocks.mul(p, q),
+            |z| cholesky.solve_in_place(z),
+            &self.gradient,
+            &self.newton_step,
+            &mut self.rhs,
+            &mut self.pcg,
+            HELD_CG,
+        );
+        stats.solve_time += started.elapsed();
+        stats.linear_iterations += iterations;
+        if !converged {
+            return None;
+        }
+        for (x, z) in self.rhs.iter_mut().zip(&self.pcg[1]) {
+            *x = x.abs() + z.abs();
+        }
+        stats.error_estimates += 1;
+        Some(p.dt * self.correction_norm())
     }
 
     /// The error filter of the ESDIRK methods (Hosea and Shampine 1996): an embedded
@@ -243,7 +295,7 @@ impl NewtonSolver {
         let matrix = if projected { &self.blocks } else { &self.full };
         let cholesky = self.cholesky.as_mut().expect("a sparse Cholesky");
         let started = Instant::now();
-        self.measured = None;
+        (self.measured, self.held) = (None, None);
         self.factored = cholesky.factorize(matrix).is_ok();
         stats.factorization_time += started.elapsed();
         if self.factored {

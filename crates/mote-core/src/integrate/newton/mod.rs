@@ -38,6 +38,12 @@
 //! A step not converged after 1000 iterations is solved again by continuation in stiffness
 //! ([`continuation`]): softened springs first, stiffened stage by stage.
 //!
+//! Backward Euler first tries simplified Newton ([`simplified`]) on the factor its last
+//! step's measurement left. With [`NewtonOptions::reuse_factor`] it keeps that factor across
+//! steps: the measurement is then conjugate gradients on the step's own projected matrix,
+//! preconditioned by the held factor, and only a step whose simplified iteration gives up, or
+//! whose gradients do not converge within a few iterations, factorises anew.
+//!
 //! Where it is slow: large cloth, whose buckling steps fall back to the projected matrix in
 //! most iterations (at N = 100 and k = 1e3 a compressive strain of 4e-6 already outweighs the
 //! masses, `m l / (k h^2)`), where the corrections stay near 1e-3 of a rest length for a
@@ -105,6 +111,10 @@ pub(crate) struct NewtonSolver {
     /// lengths at the positions `y`, exactly (an error measurement's, with `y` unchanged
     /// since): backward Euler's next step starts there (see [`simplified`]).
     measured: Option<Real>,
+    /// The step `h` for which the factor holds the projected matrix of an error measurement,
+    /// at whatever positions it was made (cleared by any other factorisation): what
+    /// [`NewtonOptions::reuse_factor`] keeps across steps.
+    held: Option<Real>,
     /// The full matrix `H` at the current iterate (`blocks` holds the projected one).
     full: BlockMatrix,
     // Per free unknown: `-r`, the factorised solution for it, and Newton–CG's r, z, p, q (its
@@ -191,6 +201,7 @@ impl NewtonSolver {
             projected: false,
             factored: false,
             measured: None,
+            held: None,
             full,
             gradient: vec![0.0; unknowns],
             newton_step: vec![0.0; unknowns],

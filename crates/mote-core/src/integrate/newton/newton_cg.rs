@@ -12,10 +12,9 @@ use crate::stats::StepStats;
 
 use super::{Hessian, NewtonSolver};
 
-/// Iteration cap of the inner conjugate gradients.
-const MAX_INNER: usize = 10;
-/// Relative tolerance of the inner conjugate gradients, in the norm of the preconditioner.
-const INNER_TOLERANCE: Real = 1e-2;
+/// Relative tolerance of the inner conjugate gradients, in the norm of the preconditioner,
+/// and their iteration cap.
+const INNER: (Real, usize) = (1e-2, 10);
 
 impl NewtonSolver {
     /// Newton's correction (into `rhs`). Where the full matrix was factorised and the scene
@@ -42,17 +41,20 @@ impl NewtonSolver {
             &self.newton_step,
             &mut self.rhs,
             &mut self.pcg,
-        );
+            INNER,
+        )
+        .0;
         stats.solve_time += started.elapsed();
     }
 }
 
 /// Preconditioned conjugate gradients for `A x = g` from `x = 0`, truncated: it stops at the
-/// inner tolerance, after [`MAX_INNER`] iterations, or on the first direction `p` of
-/// non-positive curvature `p . A p` (then `x` is the iterate so far, or `p` itself if it is
-/// the first, which is the preconditioned gradient `preconditioned = P^-1 g`: always a descent
-/// direction). `apply` computes `q = A p`, `precondition` applies `P^-1` in place; `work`
-/// holds r, z, p, q. Returns the iterations taken.
+/// relative tolerance `limits.0` (in the preconditioner's norm), after `limits.1`
+/// iterations, or on the first direction `p` of non-positive curvature `p . A p` (then `x` is
+/// the iterate so far, or `p` itself if it is the first, which is the preconditioned gradient
+/// `preconditioned = P^-1 g`: always a descent direction). `apply` computes `q = A p`,
+/// `precondition` applies `P^-1` in place; `work` holds r, z, p, q (z is `P^-1` of the last
+/// residual when it returns). Returns the iterations taken and whether the tolerance was met.
 pub(super) fn truncated_cg(
     mut apply: impl FnMut(&[Real], &mut [Real]),
     mut precondition: impl FnMut(&mut [Real]),
@@ -60,7 +62,8 @@ pub(super) fn truncated_cg(
     preconditioned: &[Real],
     x: &mut [Real],
     work: &mut [Vec<Real>; 4],
-) -> u64 {
+    (tolerance, max_iterations): (Real, usize),
+) -> (u64, bool) {
     let [r, z, p, q] = work;
     x.fill(0.0);
     r.copy_from_slice(gradient);
@@ -69,7 +72,11 @@ pub(super) fn truncated_cg(
     let mut rz = dot(r, z);
     let rz0 = rz;
     let mut iterations = 0;
-    for j in 0..MAX_INNER {
+    let mut converged = rz0 == 0.0;
+    for j in 0..max_iterations {
+        if converged {
+            break;
+        }
         apply(p, q);
         let kappa = dot(p, q);
         if kappa <= 0.0 {
@@ -85,7 +92,8 @@ pub(super) fn truncated_cg(
         z.copy_from_slice(r);
         precondition(z);
         let rz_next = dot(r, z);
-        if rz_next <= INNER_TOLERANCE * INNER_TOLERANCE * rz0 {
+        if rz_next <= tolerance * tolerance * rz0 {
+            converged = true;
             break;
         }
         let beta = rz_next / rz;
@@ -94,7 +102,7 @@ pub(super) fn truncated_cg(
         }
         rz = rz_next;
     }
-    iterations
+    (iterations, converged)
 }
 
 /// `a . b`.
@@ -176,7 +184,7 @@ mod tests {
         let a = [[4.0, 1.0], [1.0, 3.0]];
         let g = [1.0, 2.0];
         let mut x = [0.0; 2];
-        let iterations = truncated_cg(apply(a), |_| {}, &g, &g, &mut x, &mut work());
+        let (iterations, _) = truncated_cg(apply(a), |_| {}, &g, &g, &mut x, &mut work(), INNER);
         let exact = [1.0 / 11.0, 7.0 / 11.0];
         assert!(iterations <= 2);
         for (xi, ei) in x.iter().zip(exact) {
@@ -192,7 +200,7 @@ mod tests {
         let a = [[2.0, 0.0], [0.0, -1.0]];
         let g = [1.0, 0.1];
         let mut x = [0.0; 2];
-        let iterations = truncated_cg(apply(a), |_| {}, &g, &g, &mut x, &mut work());
+        let (iterations, _) = truncated_cg(apply(a), |_| {}, &g, &g, &mut x, &mut work(), INNER);
         assert_eq!(iterations, 1);
         // g . g / g . A g = 1.01 / 1.99.
         let alpha = 1.01 / 1.99;
@@ -202,13 +210,14 @@ mod tests {
         assert!(dot(&g, &x) > 0.0);
         // With negative curvature along the gradient itself, the gradient is returned.
         let mut x = [0.0; 2];
-        let iterations = truncated_cg(
+        let (iterations, _) = truncated_cg(
             apply(a),
             |_| {},
             &[0.1, 1.0],
             &[0.1, 1.0],
             &mut x,
             &mut work(),
+            INNER,
         );
         assert_eq!((iterations, x), (0, [0.1, 1.0]));
     }

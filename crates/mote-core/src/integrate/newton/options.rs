@@ -111,6 +111,21 @@ pub struct NewtonOptions {
     /// [`crate::StepStats::error_estimate`] (default off: it costs one more assembly,
     /// factorisation and solve per step).
     pub estimate_error: bool,
+    /// Backward Euler keeps one factor across steps while it serves (default off). Each step
+    /// first runs simplified Newton on the factor it holds (the projected matrix of an earlier
+    /// step's error measurement), and then measures its error by conjugate gradients on this
+    /// step's projected matrix, preconditioned by that factor, instead of factorising the
+    /// matrix anew: a step costs residuals and solves, no factorisation, while the factor
+    /// still models the matrix. Where the simplified iteration gives up, or the conjugate
+    /// gradients do not reach 1e-1 of their start (in the factor's norm) within 4
+    /// iterations, the step factorises as it does without reuse, and holds that factor. The
+    /// error bound holds either way (the measurement is of this step's matrix); what changes
+    /// is that a step depends on where the held factor was made, so a run resumed from a
+    /// saved [`State`](crate::State) (which holds no factor) takes steps that differ from the
+    /// uninterrupted run's within that bound, not bit for bit. For scenes whose matrix
+    /// changes slowly and whose factor is expensive, such as a soft block hanging at rest
+    /// ([`crate::problems::hanging_block`]); other implicit methods ignore it.
+    pub reuse_factor: bool,
 }
 
 impl Default for NewtonOptions {
@@ -125,6 +140,7 @@ impl Default for NewtonOptions {
             linear_solver: LinearSolver::Cholesky,
             accept_unconverged: false,
             estimate_error: false,
+            reuse_factor: false,
         }
     }
 }

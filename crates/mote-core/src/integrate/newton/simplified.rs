@@ -143,12 +143,18 @@ impl NewtonSolver {
                 return Ok(false);
             }
             let held = self.factored && self.measured == Some(p.h) && self.y[..] == p.x[..];
-            if !held {
+            // Under reuse, any measurement's factor for this `h`: the iteration's rate and
+            // the measurement on this step's own matrix judge whether it still serves.
+            let reused = self.options.reuse_factor && self.held == Some(p.h);
+            self.factored |= reused;
+            if !(held || reused) {
                 self.y.copy_from_slice(p.x);
                 self.assemble_at_lengths(p, stats);
                 if !self.factorize(true, stats) {
                     return Ok(false);
                 }
+                // A measurement's matrix, at the start: what reuse may keep.
+                self.held = Some(p.h);
             }
         }
         self.w.copy_from_slice(guess);
@@ -232,7 +238,14 @@ impl NewtonSolver {
         stats.converged = true;
         let measure = matches!(norm, CorrectionNorm::Position) || self.options.estimate_error;
         if measure {
-            let error = self.error_estimate(p, stats)?;
+            let on_held = match norm {
+                CorrectionNorm::Position => self.error_on_held_factor(p, stats),
+                CorrectionNorm::Weighted { .. } => None,
+            };
+            let error = match on_held {
+                Some(error) => error,
+                None => self.error_estimate(p, stats)?,
+            };
             // (A NaN measurement fails too.)
             let within = error <= bound;
             if matches!(norm, CorrectionNorm::Position) && !within {
@@ -276,6 +289,48 @@ impl NewtonSolver {
 mod tests {
     use super::super::NewtonOptions;
     use super::*;
+
+    /// The error measured by conjugate gradients on the held factor (reuse) against the one
+    /// measured with a new factor of the step's own matrix: a soft block's first step from
+    /// rest, where the held factor is the start's matrix and the step's is at its end. The
+    /// estimate counts the unfinished part of the conjugate gradients in full (`|x| + |z|`),
+    /// so it lies at or above the exact correction, within the gradients' tolerance of 1e-1
+    /// of it (measured: 1.002 times it).
+    #[test]
+    fn the_error_on_a_held_factor_is_the_measured_one() {
+        let scene = crate::problems::hanging_block(6, 10.0).unwrap();
+        let x = scene.initial_state().positions().to_vec();
+        let v = vec![Vec3::zeros(); x.len()];
+        let h = 1.0 / 60.0;
+        let p = StepProblem {
+            scene: &scene,
+            x: &x,
+            v: &v,
+            h,
+            t: h,
+            dt: h,
+            step: 1,
+        };
+        let options = NewtonOptions {
+            reuse_factor: true,
+            ..Default::default()
+        };
+        let mut solver = NewtonSolver::new(&scene, options);
+        let solved =
+            solver.solve_simplified(&p, &v, StartFactor::AtPositions, &CorrectionNorm::Position);
+        let Some(Simplified::Solved(stats)) = solved.unwrap() else {
+            panic!("the simplified solve gave up");
+        };
+        // One factorisation, the start's: the measurement took the held factor.
+        assert_eq!((stats.factorizations, stats.error_estimates), (1, 1));
+        assert!(stats.linear_iterations > 0);
+        let on_held = stats.error_estimate.unwrap();
+        let mut fresh = StepStats::default();
+        let exact = solver.error_estimate(&p, &mut fresh).unwrap();
+        assert_eq!(fresh.factorizations, 1);
+        println!("on the held factor {on_held:e} m, with a new one {exact:e} m");
+        assert!(exact > 0.0 && on_held >= 0.9 * exact && on_held <= 1.2 * exact);
+    }
 
     /// cloth-4 (k = 1e4 N) swinging through one stage-sized step of 2 ms: the simplified
     /// solve converges on its one factorisation, in a few iterations, to within its bound of
