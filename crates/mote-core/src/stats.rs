@@ -97,13 +97,14 @@ impl StepStats {
 }
 
 impl AddAssign for StepStats {
-    /// Adds up counters and times; the residual becomes the later one, `converged` the
-    /// conjunction.
+    /// Adds up counters and times; the residual becomes the later step's, `converged` the
+    /// conjunction of the two sides' verdicts, where a side that took no step (`steps` 0: a
+    /// collision pass's work, or a simplified solve that gave up) has none.
     fn add_assign(&mut self, o: StepStats) {
-        let converged = if self.steps == 0 {
-            o.converged
-        } else {
-            self.converged && o.converged
+        let converged = match (self.steps, o.steps) {
+            (0, _) => o.converged,
+            (_, 0) => self.converged,
+            _ => self.converged && o.converged,
         };
         self.steps += o.steps;
         self.accepted_steps += o.accepted_steps;
@@ -122,7 +123,9 @@ impl AddAssign for StepStats {
         self.contacts += o.contacts;
         self.collision_substeps += o.collision_substeps;
         self.push_outs += o.push_outs;
-        self.residual = o.residual;
+        if o.steps > 0 || self.steps == 0 {
+            self.residual = o.residual;
+        }
         self.local_error = match (self.local_error, o.local_error) {
             (Some(a), Some(b)) => Some(a.max(b)),
             (a, b) => a.or(b),
@@ -136,5 +139,45 @@ impl AddAssign for StepStats {
         self.factorization_time += o.factorization_time;
         self.solve_time += o.solve_time;
         self.collision_time += o.collision_time;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A step's verdict and residual survive the collision pass's work added to them (a
+    /// `StepStats` of no step, which counts contacts and time): before, every implicit step of
+    /// a scene with colliders reported itself unconverged with a residual of 0.
+    #[test]
+    fn work_of_no_step_keeps_the_steps_verdict() {
+        let mut step = StepStats {
+            steps: 1,
+            converged: true,
+            residual: 3e-9,
+            ..Default::default()
+        };
+        step += StepStats {
+            contacts: 4,
+            ..Default::default()
+        };
+        assert!(step.converged && step.residual == 3e-9 && step.contacts == 4);
+        // Two steps: the conjunction, and the later residual.
+        step += StepStats {
+            steps: 1,
+            converged: false,
+            residual: 1.0,
+            ..Default::default()
+        };
+        assert!(!step.converged && step.residual == 1.0 && step.steps == 2);
+        // Work spent before a step (a simplified solve that gave up) takes the step's.
+        let mut spent = StepStats::default();
+        spent += StepStats {
+            steps: 1,
+            converged: true,
+            residual: 2e-9,
+            ..Default::default()
+        };
+        assert!(spent.converged && spent.residual == 2e-9);
     }
 }
