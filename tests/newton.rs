@@ -619,3 +619,37 @@ fn a_reused_factor_converges_on_the_stiff_chain_and_on_cloth_on_a_sphere() {
         .fold(f64::NEG_INFINITY, f64::max);
     assert!(inside < 1e-3, "{inside} m inside the sphere");
 }
+
+/// Where a factor kept from earlier steps no longer serves, the step tries the matrix at its
+/// own start before the full iteration, as without reuse: cloth-32 at dt = 1 ms, 20 steps
+/// from rest, never needs the full iteration (before that retry, 4 steps took it, with 7
+/// factorisations in all) and takes 3 factorisations against 21 without reuse (measured),
+/// every step within the position bound.
+#[test]
+fn a_stale_factor_gives_way_to_the_steps_own_before_the_full_iteration() {
+    let options = NewtonOptions {
+        estimate_error: true,
+        reuse_factor: true,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(
+        problems::cloth(32, 1e3).unwrap(),
+        BackwardEuler::new(options),
+    );
+    let mut total = mote::StepStats::default();
+    for step in 1..=20 {
+        let stats = sim.step(1e-3).unwrap();
+        let error = stats.error_estimate.expect("asked for");
+        assert!(
+            stats.converged && error <= 1e-6 / 31.0,
+            "step {step}: {error:e} m"
+        );
+        total += stats;
+    }
+    assert_eq!(total.newton_iterations, 0, "{total:?}");
+    assert!(
+        total.factorizations <= 5,
+        "{} factorisations",
+        total.factorizations
+    );
+}

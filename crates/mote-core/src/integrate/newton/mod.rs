@@ -115,6 +115,9 @@ pub(crate) struct NewtonSolver {
     /// at whatever positions it was made (cleared by any other factorisation): what
     /// [`NewtonOptions::reuse_factor`] keeps across steps.
     held: Option<Real>,
+    /// Whether the last simplified solve started on a held factor made at other positions
+    /// than its start's.
+    stale_start: bool,
     /// The full matrix `H` at the current iterate (`blocks` holds the projected one).
     full: BlockMatrix,
     // Per free unknown: `-r`, the factorised solution for it, and Newton–CG's r, z, p, q (its
@@ -202,6 +205,7 @@ impl NewtonSolver {
             factored: false,
             measured: None,
             held: None,
+            stale_start: false,
             full,
             gradient: vec![0.0; unknowns],
             newton_step: vec![0.0; unknowns],

@@ -116,9 +116,11 @@ pub struct NewtonOptions {
     /// step's error measurement), and then measures its error by conjugate gradients on this
     /// step's projected matrix, preconditioned by that factor, instead of factorising the
     /// matrix anew: a step costs residuals and solves, no factorisation, while the factor
-    /// still models the matrix. Where the simplified iteration gives up, or the conjugate
-    /// gradients do not reach 1e-1 of their start (in the factor's norm) within 4
-    /// iterations, the step factorises as it does without reuse, and holds that factor. The
+    /// still models the matrix. Where the simplified iteration gives up on a factor kept from
+    /// an earlier step, it runs again on the matrix at the step's start, as without reuse,
+    /// before the full iteration; where the conjugate gradients do not reach 1e-1 of their
+    /// start (in the factor's norm) within 4 iterations, the measurement factorises the
+    /// matrix as without reuse. Either way the new factor is the one held. The
     /// error bound holds either way (the measurement is of this step's matrix); what changes
     /// is that a step depends on where the held factor was made, so a run resumed from a
     /// saved [`State`](crate::State) (which holds no factor) takes steps that differ from the

@@ -124,6 +124,16 @@ impl NewtonSolver {
         if self.simplified(p, guess, factor, norm, &mut stats)? {
             return Ok(Some(Simplified::Solved(stats)));
         }
+        // A factor kept from an earlier step that no longer serves: once more on the matrix
+        // at this step's start, as without reuse, before the full iteration. (On cloth-100 at
+        // dt = 1 ms, going to the full iteration instead cost two more factorisations in every
+        // other step, and the run took 1.4 times as long as without reuse.)
+        if self.stale_start {
+            self.held = None;
+            if self.simplified(p, guess, factor, norm, &mut stats)? {
+                return Ok(Some(Simplified::Solved(stats)));
+            }
+        }
         (stats.steps, stats.converged, stats.error_estimate) = (0, false, None);
         Ok(Some(Simplified::GaveUp(stats)))
     }
@@ -137,6 +147,7 @@ impl NewtonSolver {
         norm: &CorrectionNorm,
         stats: &mut StepStats,
     ) -> Result<bool, StepError> {
+        self.stale_start = false;
         if factor == StartFactor::AtPositions {
             // A user force's Jacobian depends on the iterate: no matrix of the positions alone.
             if p.scene.force_count() > 0 {
@@ -147,6 +158,7 @@ impl NewtonSolver {
             // the measurement on this step's own matrix judge whether it still serves.
             let reused = self.options.reuse_factor && self.held == Some(p.h);
             self.factored |= reused;
+            self.stale_start = reused && !held;
             if !(held || reused) {
                 self.y.copy_from_slice(p.x);
                 self.assemble_at_lengths(p, stats);
