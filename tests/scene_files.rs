@@ -429,3 +429,26 @@ proptest::proptest! {
         }
     }
 }
+
+/// `reuse_factor` in `[integrator]`: taken by backward Euler, written back (and written only
+/// when set, so files without it read and write as before), refused for a method that solves
+/// no system, at its line.
+#[test]
+fn an_integrator_table_takes_reuse_factor() {
+    let text = "[[chain]]\ncount = 3\nspacing = 0.1\nmass = 1\nstiffness = 10\n\n[integrator]\nname = \"backward_euler\"\nreuse_factor = true\n";
+    let file = parse(text).unwrap();
+    let newton = file
+        .integrator
+        .and_then(|s| s.newton())
+        .expect("Newton options");
+    assert!(newton.reuse_factor);
+    let written = file.to_toml().unwrap();
+    assert!(written.contains("reuse_factor = true"), "{written}");
+    let again = parse(&written).unwrap();
+    assert_eq!(file.integrator, again.integrator);
+    let plain = parse(&text.replace("reuse_factor = true\n", "")).unwrap();
+    assert!(!plain.to_toml().unwrap().contains("reuse_factor"));
+    let (line, key, reason) = refused(&text.replace("backward_euler", "symplectic_euler"));
+    assert_eq!((line, key.as_str()), (9, "integrator.reuse_factor"));
+    assert!(reason.contains("implicit"), "{reason}");
+}

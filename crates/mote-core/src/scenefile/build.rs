@@ -777,6 +777,9 @@ fn integrator(
         if let Some(l) = &raw.line_search {
             n.line_search = *l.get_ref();
         }
+        if let Some(r) = &raw.reuse_factor {
+            n.reuse_factor = *r.get_ref();
+        }
         spec = with_newton(spec, n);
     } else {
         for (key, span) in [
@@ -790,6 +793,7 @@ fn integrator(
             ),
             ("line_search", raw.line_search.as_ref().map(|s| s.span())),
             ("linearized", raw.linearized.as_ref().map(|s| s.span())),
+            ("reuse_factor", raw.reuse_factor.as_ref().map(|s| s.span())),
         ] {
             if let Some(span) = span {
                 return Err(refuse(span, key, "implicit (it solves no system)"));

@@ -285,6 +285,7 @@ pub(crate) struct RawIntegrator {
     pub max_iterations: Option<Spanned<Count>>,
     pub line_search: Option<Spanned<bool>>,
     pub linearized: Option<Spanned<bool>>,
+    pub reuse_factor: Option<Spanned<bool>>,
 }
 
 /// `[run]`.

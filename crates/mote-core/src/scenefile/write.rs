@@ -261,6 +261,9 @@ fn integrator(spec: &IntegratorSpec) -> Table {
         t.insert("position_tolerance".into(), num(n.position_tolerance));
         t.insert("max_iterations".into(), index(n.max_iterations));
         t.insert("line_search".into(), Value::Boolean(n.line_search));
+        if n.reuse_factor {
+            t.insert("reuse_factor".into(), Value::Boolean(true));
+        }
     }
     t
 }
