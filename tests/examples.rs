@@ -41,6 +41,16 @@ fn hanging_cloth_converges_every_step() {
 }
 
 #[test]
+fn hanging_block_takes_one_factorisation_with_reuse() {
+    let out = run("hanging_block", &["6", "10", "0.2"]);
+    assert!(
+        out.contains("reuse_factor = true") && out.contains("factorisations 1;"),
+        "{out}"
+    );
+    assert!(out.contains("runs end"), "{out}");
+}
+
+#[test]
 fn stiff_spring_shows_explicit_divergence_and_implicit_stability() {
     let out = run("stiff_spring", &[]);
     assert!(out.contains("forward Euler: step"), "{out}");
