@@ -623,7 +623,7 @@ fn a_reused_factor_converges_on_the_stiff_chain_and_on_cloth_on_a_sphere() {
 /// Where a factor kept from earlier steps no longer serves, the step tries the matrix at its
 /// own start before the full iteration, as without reuse: cloth-32 at dt = 1 ms, 20 steps
 /// from rest, never needs the full iteration (before that retry, 4 steps took it, with 7
-/// factorisations in all) and takes 3 factorisations against 21 without reuse (measured),
+/// factorisations in all) and takes 4 factorisations against 21 without reuse (measured),
 /// every step within the position bound.
 #[test]
 fn a_stale_factor_gives_way_to_the_steps_own_before_the_full_iteration() {
@@ -651,5 +651,49 @@ fn a_stale_factor_gives_way_to_the_steps_own_before_the_full_iteration() {
         total.factorizations <= 5,
         "{} factorisations",
         total.factorizations
+    );
+}
+
+/// Where kept factors keep failing, reuse pauses (twice as long after each failure) instead
+/// of paying a failed try in every step: cloth-20 at dt = 3 ms, 40 steps from rest, where a
+/// factor rarely outlives its step. With reuse the run takes no more factorisations than
+/// without and at most 20 more simplified iterations (measured: 105 against 106, and 164
+/// against 152; without the pause, 189).
+#[test]
+fn reuse_pauses_where_kept_factors_fail() {
+    let run = |reuse_factor: bool| {
+        let options = NewtonOptions {
+            estimate_error: true,
+            reuse_factor,
+            ..Default::default()
+        };
+        let mut sim = Simulation::new(
+            problems::cloth(20, 1e3).unwrap(),
+            BackwardEuler::new(options),
+        );
+        let mut total = mote::StepStats::default();
+        for step in 1..=40 {
+            let stats = sim.step(3e-3).unwrap();
+            let error = stats.error_estimate.expect("asked for");
+            assert!(
+                stats.converged && error <= 1e-6 / 19.0,
+                "step {step}: {error:e} m"
+            );
+            total += stats;
+        }
+        total
+    };
+    let (without, with) = (run(false), run(true));
+    assert!(
+        with.factorizations <= without.factorizations,
+        "{} against {}",
+        with.factorizations,
+        without.factorizations
+    );
+    assert!(
+        with.simplified_iterations <= without.simplified_iterations + 20,
+        "{} against {}",
+        with.simplified_iterations,
+        without.simplified_iterations
     );
 }

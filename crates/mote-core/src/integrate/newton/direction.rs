@@ -138,7 +138,8 @@ impl NewtonSolver {
         p: &StepProblem<'_>,
         stats: &mut StepStats,
     ) -> Option<Real> {
-        if !self.options.reuse_factor || self.held != Some(p.h) || p.scene.force_count() > 0 {
+        let reusing = self.options.reuse_factor && !self.reuse_paused;
+        if !reusing || self.held != Some(p.h) || p.scene.force_count() > 0 {
             return None;
         }
         self.set_gradient(p);

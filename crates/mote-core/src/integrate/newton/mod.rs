@@ -118,6 +118,12 @@ pub(crate) struct NewtonSolver {
     /// Whether the last simplified solve started on a held factor made at other positions
     /// than its start's.
     stale_start: bool,
+    /// Under reuse, backward Euler steps left that factorise as without it (after a kept
+    /// factor failed), and the length of the last such pause (doubled at each failure).
+    reuse_pause: u32,
+    reuse_backoff: u32,
+    /// Whether the current step is one of them.
+    reuse_paused: bool,
     /// The full matrix `H` at the current iterate (`blocks` holds the projected one).
     full: BlockMatrix,
     // Per free unknown: `-r`, the factorised solution for it, and Newton–CG's r, z, p, q (its
@@ -206,6 +212,9 @@ impl NewtonSolver {
             measured: None,
             held: None,
             stale_start: false,
+            reuse_pause: 0,
+            reuse_backoff: 0,
+            reuse_paused: false,
             full,
             gradient: vec![0.0; unknowns],
             newton_step: vec![0.0; unknowns],

@@ -120,7 +120,9 @@ pub struct NewtonOptions {
     /// an earlier step, it runs again on the matrix at the step's start, as without reuse,
     /// before the full iteration; where the conjugate gradients do not reach 1e-1 of their
     /// start (in the factor's norm) within 4 iterations, the measurement factorises the
-    /// matrix as without reuse. Either way the new factor is the one held. The
+    /// matrix as without reuse. Either way the new factor is the one held. Where kept
+    /// factors keep failing, the steps after a failure factorise as without reuse, for a
+    /// pause that doubles with each failure (up to 64 steps). The
     /// error bound holds either way (the measurement is of this step's matrix); what changes
     /// is that a step depends on where the held factor was made, so a run resumed from a
     /// saved [`State`](crate::State) (which holds no factor) takes steps that differ from the

@@ -97,6 +97,9 @@ impl Simplified {
 /// The most iterations of one simplified solve (Radau5's `NIT`).
 const MAX_ITERATIONS: usize = 7;
 
+/// The longest pause of factor reuse after kept factors failed, in backward Euler steps.
+const MAX_REUSE_PAUSE: u32 = 64;
+
 /// A contraction rate from which the iteration is taken to diverge.
 const DIVERGING: Real = 0.99;
 
@@ -121,7 +124,26 @@ impl NewtonSolver {
             steps: 1,
             ..Default::default()
         };
-        if self.simplified(p, guess, factor, norm, &mut stats)? {
+        // A backward Euler step (the one caller from the start positions) in a pause of
+        // reuse takes no kept factor and measures with a new one.
+        self.reuse_paused = factor == StartFactor::AtPositions && self.reuse_pause > 0;
+        if self.reuse_paused {
+            self.reuse_pause -= 1;
+        }
+        let solved = self.simplified(p, guess, factor, norm, &mut stats)?;
+        if self.stale_start {
+            // Kept factors that keep failing are given up for a while, twice as long each
+            // time (up to [`MAX_REUSE_PAUSE`] steps): where a factor lasts about one step
+            // (cloth-100 at dt = 1 ms), each failed try costs two or three solves and saves
+            // nothing.
+            self.reuse_backoff = if solved {
+                0
+            } else {
+                (2 * self.reuse_backoff).clamp(1, MAX_REUSE_PAUSE)
+            };
+            self.reuse_pause = self.reuse_backoff;
+        }
+        if solved {
             return Ok(Some(Simplified::Solved(stats)));
         }
         // A factor kept from an earlier step that no longer serves: once more on the matrix
@@ -156,7 +178,7 @@ impl NewtonSolver {
             let held = self.factored && self.measured == Some(p.h) && self.y[..] == p.x[..];
             // Under reuse, any measurement's factor for this `h`: the iteration's rate and
             // the measurement on this step's own matrix judge whether it still serves.
-            let reused = self.options.reuse_factor && self.held == Some(p.h);
+            let reused = self.options.reuse_factor && !self.reuse_paused && self.held == Some(p.h);
             self.factored |= reused;
             self.stale_start = reused && !held;
             if !(held || reused) {
