@@ -149,9 +149,10 @@ where
     fn take(&mut self, k: usize, f: Vec3) {
         let (x, v) = (self.update)(&self.x[k], &self.v[k], accel(&f, self.w[k]));
         self.finite &= finite_sum(&x, &v);
+        // Without a branch on `clear` (it would split the update's straight-line code).
         #[cfg(feature = "collision")]
-        if PLANES && self.clear {
-            self.clear = self.planes.keep_clear(self.w[k], &self.x[k], &x);
+        if PLANES {
+            self.clear &= self.planes.keep_clear(self.w[k], &self.x[k], &x);
         }
         self.xo[k] = x;
         self.vo[k] = v;
@@ -160,12 +161,15 @@ where
     fn take4(&mut self, k: usize, f: &[[Real; 4]; 3]) {
         // Four takes on the window `k..k + 4`, its bounds checked once.
         let r = k..k + 4;
-        let mut window = Update::<_, PLANES> {
+        // The updates as without planes, then the four particles' plane tests apart: inside
+        // the updates the tests added 65 instructions per particle-step (callgrind, cloth-150,
+        // one thread, a ground plane the cloth never reaches), apart from them 26.
+        let mut window = Update::<_, false> {
             x: &self.x[r.clone()],
             v: &self.v[r.clone()],
             w: &self.w[r.clone()],
             xo: &mut self.xo[r.clone()],
-            vo: &mut self.vo[r],
+            vo: &mut self.vo[r.clone()],
             update: self.update,
             finite: self.finite,
             planes: self.planes,
@@ -174,7 +178,14 @@ where
         for (t, f) in by_particle(f).into_iter().enumerate() {
             window.take(t, f);
         }
-        (self.finite, self.clear) = (window.finite, window.clear);
+        self.finite = window.finite;
+        #[cfg(feature = "collision")]
+        if PLANES {
+            let (x, w, xo) = (&self.x[r.clone()], &self.w[r.clone()], &self.xo[r]);
+            for t in 0..4 {
+                self.clear &= self.planes.keep_clear(w[t], &x[t], &xo[t]);
+            }
+        }
     }
     fn split_at(self, k: usize) -> (Self, Self) {
         let (x, xx) = self.x.split_at(k);

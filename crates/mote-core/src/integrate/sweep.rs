@@ -120,7 +120,13 @@ impl Planes<'_> {
     #[cfg(feature = "collision")]
     #[inline(always)]
     pub fn keep_clear(&self, w: Real, x0: &Vec3, x1: &Vec3) -> bool {
-        w == 0.0 || crate::contact::clear_of(self.planes, x0, x1, self.radius)
+        let r = self.radius;
+        let clear = match self.planes {
+            // One plane (a ground), the common case, without the loop: the same test.
+            [(n, offset)] => (n.dot(x0) - offset - r >= 0.0) & (n.dot(x1) - offset - r >= 0.0),
+            planes => crate::contact::clear_of(planes, x0, x1, r),
+        };
+        (w == 0.0) | clear
     }
 }
 
