@@ -448,15 +448,30 @@ fn a_resumed_backward_euler_run_continues_bit_for_bit() {
 #[test]
 fn a_held_factor_is_refactorised_when_dt_changes() {
     let make = || Simulation::new(problems::cloth(8, 1e3).unwrap(), BackwardEuler::default());
+    refactorised_when_dt_changes(make, 1e-3, (1, 2));
+}
+
+/// Runs `make()` for 10 steps of `dt`, then one more, which takes `factorizations.0`; then
+/// steps of `2 dt` and `dt / 2`, each of which takes `factorizations.1` and lands where a new
+/// simulation from `make` started from the same state does, bit for bit.
+fn refactorised_when_dt_changes(
+    make: impl Fn() -> Simulation,
+    dt: f64,
+    factorizations: (u64, u64),
+) {
     let mut run = make();
-    run.advance(1e-3, 10).unwrap();
-    assert_eq!(run.step(1e-3).unwrap().factorizations, 1, "unchanged dt");
-    for dt in [2e-3, 5e-4] {
+    run.advance(dt, 10).unwrap();
+    assert_eq!(
+        run.step(dt).unwrap().factorizations,
+        factorizations.0,
+        "unchanged dt"
+    );
+    for dt in [2.0 * dt, 0.5 * dt] {
         let mut fresh = make();
         fresh.set_state(run.state().clone()).unwrap();
         let expected = fresh.step(dt).unwrap();
         let stats = run.step(dt).unwrap();
-        assert_eq!(stats.factorizations, 2, "dt = {dt}");
+        assert_eq!(stats.factorizations, factorizations.1, "dt = {dt}");
         assert_eq!(stats.factorizations, expected.factorizations, "dt = {dt}");
         assert_eq!(
             run.state().positions(),
@@ -533,27 +548,7 @@ fn a_reused_factor_is_refactorised_when_dt_changes() {
             BackwardEuler::new(options),
         )
     };
-    let mut run = make();
-    run.advance(1e-2, 10).unwrap();
-    assert_eq!(run.step(1e-2).unwrap().factorizations, 0, "unchanged dt");
-    for dt in [2e-2, 5e-3] {
-        let mut fresh = make();
-        fresh.set_state(run.state().clone()).unwrap();
-        let expected = fresh.step(dt).unwrap();
-        let stats = run.step(dt).unwrap();
-        assert_eq!(stats.factorizations, 1, "dt = {dt}");
-        assert_eq!(stats.factorizations, expected.factorizations, "dt = {dt}");
-        assert_eq!(
-            run.state().positions(),
-            fresh.state().positions(),
-            "dt = {dt}"
-        );
-        assert_eq!(
-            run.state().velocities(),
-            fresh.state().velocities(),
-            "dt = {dt}"
-        );
-    }
+    refactorised_when_dt_changes(make, 1e-2, (0, 1));
 }
 
 /// Factor reuse converges where the other solver options must: on the stiff chain (k = 1e8,
