@@ -5,6 +5,8 @@
 
 use std::sync::Arc;
 
+use rayon::prelude::*;
+
 #[cfg(feature = "collision")]
 use crate::collision::Collider;
 use crate::error::{Quantity, SceneError};
@@ -594,14 +596,15 @@ impl Scene {
             }
             // Sorted by (a, b, index): the order of a stable sort by endpoints, from an
             // unstable sort of plain keys (an indirect sort by `links[k]` reads at random).
+            // The keys are distinct, so the parallel sort gives the one order on any threads.
             let mut keys: Vec<(u64, u32)> = links
-                .iter()
+                .par_iter()
                 .enumerate()
                 .map(|(k, l)| (((l.a() as u64) << 32) | l.b() as u64, k as u32))
                 .collect();
-            keys.sort_unstable();
-            *links = keys.iter().map(|&(_, k)| links[k as usize]).collect();
-            self.spring_ids = keys.iter().map(|&(_, k)| ids[k as usize]).collect();
+            keys.par_sort_unstable();
+            *links = keys.par_iter().map(|&(_, k)| links[k as usize]).collect();
+            self.spring_ids = keys.par_iter().map(|&(_, k)| ids[k as usize]).collect();
         }
         // Arrays shared with another scene are left as they are.
         fn shrink<T: Clone>(v: &mut Arc<Vec<T>>) {
@@ -672,7 +675,7 @@ impl Scene {
         // spring's endpoints are renamed, not swapped); a Simulation orders them again.
         let links = self
             .links
-            .iter()
+            .par_iter()
             .map(|l| l.renamed(new[l.a()], new[l.b()]))
             .collect();
         let scene = Scene {
