@@ -384,9 +384,21 @@ fn small_backward_euler_steps_take_one_factorisation_each() {
 /// asserted converged and within the position bound of 1e-6 of the smallest rest length
 /// (read through `StepStats::error_estimate`, asked for); their statistics.
 fn measured_steps(n: usize, k: f64, dt: f64, steps: usize) -> Vec<mote::StepStats> {
+    measured_run(n, k, dt, steps, false)
+}
+
+/// [`measured_steps`] with `NewtonOptions::reuse_factor` set to `reuse_factor`.
+fn measured_run(
+    n: usize,
+    k: f64,
+    dt: f64,
+    steps: usize,
+    reuse_factor: bool,
+) -> Vec<mote::StepStats> {
     let smallest_rest_length = 1.0 / (n - 1) as f64;
     let options = NewtonOptions {
         estimate_error: true,
+        reuse_factor,
         ..Default::default()
     };
     let scene = problems::cloth(n, k).unwrap();
@@ -622,23 +634,8 @@ fn a_reused_factor_converges_on_the_stiff_chain_and_on_cloth_on_a_sphere() {
 /// every step within the position bound.
 #[test]
 fn a_stale_factor_gives_way_to_the_steps_own_before_the_full_iteration() {
-    let options = NewtonOptions {
-        estimate_error: true,
-        reuse_factor: true,
-        ..Default::default()
-    };
-    let mut sim = Simulation::new(
-        problems::cloth(32, 1e3).unwrap(),
-        BackwardEuler::new(options),
-    );
     let mut total = mote::StepStats::default();
-    for step in 1..=20 {
-        let stats = sim.step(1e-3).unwrap();
-        let error = stats.error_estimate.expect("asked for");
-        assert!(
-            stats.converged && error <= 1e-6 / 31.0,
-            "step {step}: {error:e} m"
-        );
+    for stats in measured_run(32, 1e3, 1e-3, 20, true) {
         total += stats;
     }
     assert_eq!(total.newton_iterations, 0, "{total:?}");
@@ -657,23 +654,8 @@ fn a_stale_factor_gives_way_to_the_steps_own_before_the_full_iteration() {
 #[test]
 fn reuse_pauses_where_kept_factors_fail() {
     let run = |reuse_factor: bool| {
-        let options = NewtonOptions {
-            estimate_error: true,
-            reuse_factor,
-            ..Default::default()
-        };
-        let mut sim = Simulation::new(
-            problems::cloth(20, 1e3).unwrap(),
-            BackwardEuler::new(options),
-        );
         let mut total = mote::StepStats::default();
-        for step in 1..=40 {
-            let stats = sim.step(3e-3).unwrap();
-            let error = stats.error_estimate.expect("asked for");
-            assert!(
-                stats.converged && error <= 1e-6 / 19.0,
-                "step {step}: {error:e} m"
-            );
+        for stats in measured_run(20, 1e3, 3e-3, 40, reuse_factor) {
             total += stats;
         }
         total
