@@ -3,7 +3,10 @@
 //! from rest, printed as a Markdown table: the median and mean wall time per step, and per
 //! step the Newton iterations, factorisations (each also one solve), CG iterations (each one
 //! more solve with the factor), the worst position error the steps left relative to the
-//! smallest rest length (`StepStats::error_estimate`), and how many steps converged.
+//! smallest rest length (`StepStats::error_estimate`), how many steps converged, and the
+//! mean time per step in assembly, factorisation (failed attempts included) and solves
+//! (`StepStats::assembly_time`, `factorization_time`, `solve_time`): the split
+//! `shared/scenes/cloth.md` asks for.
 //!
 //! `MOTE_BENCH_SCENE` (`cloth`, the default, or `block`: `problems::hanging_block`, a soft
 //! lattice block hanging from its top face, for factor reuse), `MOTE_BENCH_N` (default
@@ -17,7 +20,9 @@
 //!   and solve, inside the time);
 //! - `linearized`: one iteration (Baraff–Witkin), error measured after the step;
 //! - `reuse`: `default` with `NewtonOptions::reuse_factor` (the factor held across steps, each
-//!   step's error measured by conjugate gradients on it).
+//!   step's error measured by conjugate gradients on it);
+//! - `midpoint`: implicit midpoint with `default`'s options (the bench scene's second implicit
+//!   method; its Newton solves for the midpoint velocity, and the error is that solve's).
 //!
 //! Criterion is not used here: a step takes from milliseconds to many seconds, and the
 //! counters matter as much as the time.
@@ -27,7 +32,7 @@ mod common;
 use common::list;
 use std::time::Instant;
 
-use mote::{BackwardEuler, Integrator, NewtonOptions, problems};
+use mote::{BackwardEuler, ImplicitMidpoint, Integrator, NewtonOptions, problems};
 
 const DT: f64 = 1.0 / 60.0;
 
@@ -52,7 +57,18 @@ fn variant(name: &str) -> NewtonOptions {
             reuse_factor: true,
             ..measured
         },
+        "midpoint" => measured,
         other => panic!("MOTE_BENCH_VARIANTS: unknown variant {other:?}"),
+    }
+}
+
+/// The method a variant runs: implicit midpoint for `midpoint`, backward Euler otherwise.
+fn method(name: &str) -> Box<dyn Integrator> {
+    let options = variant(name);
+    if name == "midpoint" {
+        Box::new(ImplicitMidpoint::new(options))
+    } else {
+        Box::new(BackwardEuler::new(options))
     }
 }
 
@@ -67,9 +83,9 @@ fn main() {
     let variants: Vec<String> = list("MOTE_BENCH_VARIANTS", "default,residual,linearized");
     let steps: usize = list("MOTE_BENCH_STEPS", "30")[0];
     println!(
-        "| scene | k [N] | variant | ms/step median | ms/step mean | Newton its/step | factorisations/step | CG its/step | worst error / l_min | converged |"
+        "| scene | k [N] | variant | ms/step median | ms/step mean | Newton its/step | factorisations/step | CG its/step | worst error / l_min | converged | assembly / factorisation / solve, ms/step |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for &n in &sizes {
         let (label, side) = if block {
             (format!("block-{n}"), problems::BLOCK_SIDE)
@@ -84,7 +100,7 @@ fn main() {
                 problems::cloth(n, k).expect("a valid cloth")
             };
             for name in &variants {
-                let mut method = BackwardEuler::new(variant(name));
+                let mut method = method(name);
                 method.prepare(&scene);
                 let (mut state, mut next) = (scene.initial_state(), scene.initial_state());
                 let mut times = Vec::with_capacity(steps);
@@ -111,13 +127,17 @@ fn main() {
                 times.sort_by(f64::total_cmp);
                 let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
                 let per = |c: u64| c as f64 / taken;
+                let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3 / taken;
                 let worst = total.error_estimate.unwrap_or(f64::NAN) / smallest_rest_length;
                 println!(
-                    "| {label} | {k:.0e} | {name} | {median:.1} | {mean:.1} | {:.2} | {:.2} | {:.1} | {worst:.1e} | {converged} of {steps}{} |",
+                    "| {label} | {k:.0e} | {name} | {median:.1} | {mean:.1} | {:.2} | {:.2} | {:.1} | {worst:.1e} | {converged} of {steps}{} | {:.1} / {:.1} / {:.1} |",
                     per(total.newton_iterations),
                     per(total.factorizations),
                     per(total.linear_iterations),
                     failed.map(|f| format!(" ({f})")).unwrap_or_default(),
+                    ms(total.assembly_time),
+                    ms(total.factorization_time),
+                    ms(total.solve_time),
                 );
             }
         }
