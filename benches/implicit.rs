@@ -19,6 +19,8 @@
 //!   position rule (its error is measured after each step: one more assembly, factorisation
 //!   and solve, inside the time);
 //! - `linearized`: one iteration (Baraff–Witkin), error measured after the step;
+//! - `linearized_unmeasured`: `NewtonOptions::linearized()` as a user gets it, with no error
+//!   measurement (one factorisation fewer per step): the time a linearised step costs;
 //! - `reuse`: `default` with `NewtonOptions::reuse_factor` (the factor held across steps, each
 //!   step's error measured by conjugate gradients on it);
 //! - `midpoint`: implicit midpoint with `default`'s options (the bench scene's second implicit
@@ -53,6 +55,7 @@ fn variant(name: &str) -> NewtonOptions {
             estimate_error: true,
             ..NewtonOptions::linearized()
         },
+        "linearized_unmeasured" => NewtonOptions::linearized(),
         "reuse" => NewtonOptions {
             reuse_factor: true,
             ..measured
@@ -128,9 +131,12 @@ fn main() {
                 let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
                 let per = |c: u64| c as f64 / taken;
                 let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3 / taken;
-                let worst = total.error_estimate.unwrap_or(f64::NAN) / smallest_rest_length;
+                let worst = match total.error_estimate {
+                    Some(e) => format!("{:.1e}", e / smallest_rest_length),
+                    None => "not measured".to_string(),
+                };
                 println!(
-                    "| {label} | {k:.0e} | {name} | {median:.1} | {mean:.1} | {:.2} | {:.2} | {:.1} | {worst:.1e} | {converged} of {steps}{} | {:.1} / {:.1} / {:.1} |",
+                    "| {label} | {k:.0e} | {name} | {median:.1} | {mean:.1} | {:.2} | {:.2} | {:.1} | {worst} | {converged} of {steps}{} | {:.1} / {:.1} / {:.1} |",
                     per(total.newton_iterations),
                     per(total.factorizations),
                     per(total.linear_iterations),
