@@ -106,6 +106,19 @@ impl BlockMatrix {
         self.off.is_empty()
     }
 
+    /// Whether some diagonal block has an eigenvalue below `-1e-9` times its trace, which
+    /// makes the matrix indefinite (a diagonal block is a principal submatrix) by far more
+    /// than a Cholesky factorisation's rounding could hide: one 3x3 factorisation per block,
+    /// against a sparse factorisation that would fail.
+    pub fn has_indefinite_diagonal(&self) -> bool {
+        /// The shift, relative to the block's trace, below which an eigenvalue counts.
+        const SLACK: Real = 1e-9;
+        self.diag.iter().any(|d| {
+            let shift = SLACK * d.trace().abs();
+            (d + Mat3::identity() * shift).cholesky().is_none()
+        })
+    }
+
     /// The three entries of `v` (a vector of `3 * block_count()` entries) that belong to
     /// `particle`, or zero if it is pinned.
     #[inline]
@@ -460,5 +473,56 @@ impl ConjugateGradient {
             Err(CgError::NoConvergence { .. }) => Ok(max_iterations),
             Err(_) => Err(LinearSolveFailure::NotPositiveDefinite),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two free particles joined by one spring, with diagonal blocks `a` and `b` and the
+    /// off-diagonal block `-c I`.
+    fn pair(a: Mat3, b: Mat3, c: Real) -> BlockMatrix {
+        let mut m = BlockMatrix::new(&[1.0, 1.0], [(0, 1)], std::iter::empty());
+        m.diag.copy_from_slice(&[a, b]);
+        m.off[0] = -Mat3::identity() * c;
+        m
+    }
+
+    #[test]
+    fn an_indefinite_diagonal_block_is_found_and_would_fail_the_factorisation() {
+        let spd = Mat3::from_diagonal(&Vec3::new(2.0, 3.0, 4.0));
+        // The normal direction of a particle whose compressed springs outweigh its mass.
+        let negative = Mat3::from_diagonal(&Vec3::new(2.0, 3.0, -1e-3));
+        let m = pair(spd, negative, 0.5);
+        assert!(m.has_indefinite_diagonal());
+        let mut cholesky = Cholesky::new(&m).expect("a small pattern");
+        assert!(cholesky.factorize(&m).is_err());
+    }
+
+    #[test]
+    fn positive_diagonal_blocks_say_nothing_of_the_whole() {
+        let spd = Mat3::identity();
+        // Each block is positive definite, but the coupling makes the pair indefinite
+        // (eigenvalues 1 -+ 2): the test must not claim more than the blocks show.
+        let m = pair(spd, spd, 2.0);
+        assert!(!m.has_indefinite_diagonal());
+        let mut cholesky = Cholesky::new(&m).expect("a small pattern");
+        assert!(cholesky.factorize(&m).is_err());
+        // Positive definite coupled blocks factorise.
+        let m = pair(spd, spd, 0.5);
+        assert!(!m.has_indefinite_diagonal());
+        assert!(cholesky.factorize(&m).is_ok());
+    }
+
+    #[test]
+    fn an_eigenvalue_within_the_slack_is_not_called_indefinite() {
+        // An eigenvalue of -1e-12 times the trace: rounding could give either sign, so the
+        // sparse factorisation is left to judge.
+        let nearly = Mat3::from_diagonal(&Vec3::new(1.0, 1.0, -2e-12));
+        let m = pair(Mat3::identity(), nearly, 0.0);
+        assert!(!m.has_indefinite_diagonal());
+        let clearly = Mat3::from_diagonal(&Vec3::new(1.0, 1.0, -2e-8));
+        assert!(pair(Mat3::identity(), clearly, 0.0).has_indefinite_diagonal());
     }
 }

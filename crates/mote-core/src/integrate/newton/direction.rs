@@ -41,10 +41,17 @@ impl NewtonSolver {
         self.assemble(scene, h, false, stats);
         self.projected = false;
         if self.options.hessian != Hessian::Projected {
-            self.rhs.copy_from_slice(&self.gradient);
-            if self.solve_linear(false, stats) {
-                self.newton_step.copy_from_slice(&self.rhs);
-                return Ok(());
+            // A compressed spring can make a particle's own block indefinite, and then the
+            // sparse factorisation would fail: it is not tried (the same result, without
+            // the failed attempt's time).
+            if self.cholesky.is_some() && self.full.has_indefinite_diagonal() {
+                (self.measured, self.held, self.factored) = (None, None, false);
+            } else {
+                self.rhs.copy_from_slice(&self.gradient);
+                if self.solve_linear(false, stats) {
+                    self.newton_step.copy_from_slice(&self.rhs);
+                    return Ok(());
+                }
             }
             stats.projection_fallbacks += 1;
         }

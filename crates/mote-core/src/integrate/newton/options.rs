@@ -7,7 +7,8 @@ use crate::math::Real;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Hessian {
     /// The full spring stiffness first (its transverse term at the predicted tension, see
-    /// the module docs); if the matrix is then indefinite (Cholesky fails), the projected
+    /// the module docs); if the matrix is then indefinite (Cholesky fails, or is not tried
+    /// where a particle's own 3x3 block is clearly indefinite), the projected
     /// one's factor preconditions Newton–CG (truncated conjugate gradients) on the full Newton
     /// operator
     /// for that iteration (counted in [`crate::StepStats::projection_fallbacks`], with the inner
