@@ -45,7 +45,7 @@ impl NewtonSolver {
             // sparse factorisation would fail: it is not tried (the same result, without
             // the failed attempt's time).
             if self.cholesky.is_some() && self.full.has_indefinite_diagonal() {
-                (self.measured, self.held, self.factored) = (None, None, false);
+                self.forget_factor();
             } else {
                 self.rhs.copy_from_slice(&self.gradient);
                 if self.solve_linear(false, stats) {
@@ -303,13 +303,20 @@ impl NewtonSolver {
         let matrix = if projected { &self.blocks } else { &self.full };
         let cholesky = self.cholesky.as_mut().expect("a sparse Cholesky");
         let started = Instant::now();
-        (self.measured, self.held) = (None, None);
-        self.factored = cholesky.factorize(matrix).is_ok();
+        let factored = cholesky.factorize(matrix).is_ok();
+        self.forget_factor();
+        self.factored = factored;
         stats.factorization_time += started.elapsed();
         if self.factored {
             stats.factorizations += 1;
         }
         self.factored
+    }
+
+    /// Marks the factor as holding no matrix (while it is made anew, or where making it would
+    /// fail).
+    fn forget_factor(&mut self) {
+        (self.measured, self.held, self.factored) = (None, None, false);
     }
 
     /// Solves `rhs` in place with the sparse Cholesky's current factor (which must exist).
