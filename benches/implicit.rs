@@ -21,6 +21,9 @@
 //! - `linearized`: one iteration (Baraff–Witkin), error measured after the step;
 //! - `linearized_unmeasured`: `NewtonOptions::linearized()` as a user gets it, with no error
 //!   measurement (one factorisation fewer per step): the time a linearised step costs;
+//! - `linearized_mixed`: `linearized_unmeasured` with `LinearSolver::MixedPrecisionCholesky`
+//!   (the factorisation in single precision, solves refined in double);
+//! - `mixed`: `default` with `LinearSolver::MixedPrecisionCholesky`;
 //! - `reuse`: `default` with `NewtonOptions::reuse_factor` (the factor held across steps, each
 //!   step's error measured by conjugate gradients on it);
 //! - `midpoint`: implicit midpoint with `default`'s options (the bench scene's second implicit
@@ -34,7 +37,7 @@ mod common;
 use common::list;
 use std::time::Instant;
 
-use mote::{BackwardEuler, ImplicitMidpoint, Integrator, NewtonOptions, problems};
+use mote::{BackwardEuler, ImplicitMidpoint, Integrator, LinearSolver, NewtonOptions, problems};
 
 const DT: f64 = 1.0 / 60.0;
 
@@ -56,6 +59,14 @@ fn variant(name: &str) -> NewtonOptions {
             ..NewtonOptions::linearized()
         },
         "linearized_unmeasured" => NewtonOptions::linearized(),
+        "linearized_mixed" => NewtonOptions {
+            linear_solver: LinearSolver::MixedPrecisionCholesky,
+            ..NewtonOptions::linearized()
+        },
+        "mixed" => NewtonOptions {
+            linear_solver: LinearSolver::MixedPrecisionCholesky,
+            ..measured
+        },
         "reuse" => NewtonOptions {
             reuse_factor: true,
             ..measured

@@ -100,7 +100,7 @@ fn no_step_allocates() {
         estimate_error: true,
         ..Default::default()
     };
-    let implicit: [(&str, Box<dyn Integrator>); 5] = [
+    let implicit: [(&str, Box<dyn Integrator>); 6] = [
         ("backward Euler", Box::new(BackwardEuler::default())),
         (
             "backward Euler, error measured",
@@ -118,6 +118,13 @@ fn no_step_allocates() {
             Box::new(BackwardEuler::new(NewtonOptions::linearized())),
         ),
         ("implicit midpoint", Box::new(ImplicitMidpoint::default())),
+        (
+            "backward Euler, mixed precision",
+            Box::new(BackwardEuler::new(NewtonOptions {
+                linear_solver: LinearSolver::MixedPrecisionCholesky,
+                ..Default::default()
+            })),
+        ),
     ];
     let mut work = StepStats::default();
     for (name, method) in implicit {

@@ -4,6 +4,8 @@
 
 #![cfg(feature = "implicit")]
 
+mod common;
+
 use mote::{BackwardEuler, Hessian, ImplicitMidpoint, NewtonOptions};
 use mote::{Integrator, Particle, Scene, Simulation, Spring, Vec3, problems};
 
@@ -577,54 +579,8 @@ fn a_reused_factor_converges_on_the_stiff_chain_and_on_cloth_on_a_sphere() {
         reuse_factor: true,
         ..Default::default()
     };
-    let dt = 1.0 / 60.0;
-    let (n, k, mass, spacing) = (20, 1e8, 0.01, 0.05);
-    let chain = problems::chain(n, k, 0.01, mass, spacing).unwrap();
-    let mut sim = Simulation::new(chain, BackwardEuler::new(options));
-    let mut factorizations = 0;
-    for step in 1..=60 {
-        let stats = sim.step(dt).unwrap();
-        let error = stats.error_estimate.expect("asked for");
-        assert!(
-            stats.converged && error <= 1e-6 * spacing,
-            "chain, step {step}: {error:e} m"
-        );
-        factorizations += stats.factorizations;
-    }
-    let equilibrium = problems::chain_equilibrium(n, k, mass, spacing);
-    let off = sim
-        .state()
-        .positions()
-        .iter()
-        .zip(&equilibrium)
-        .map(|(a, b)| (a - b).norm())
-        .fold(0.0, f64::max);
-    println!("chain: {factorizations} factorisations in 60 steps, {off:e} m from equilibrium");
-    assert!(off <= 1e-9, "{off:e} m from equilibrium");
-
-    let scene = problems::cloth_on_sphere(12, 1e3).unwrap();
-    let mut sim = Simulation::new(scene, BackwardEuler::new(options));
-    let (mut contacts, mut factorizations) = (0, 0);
-    for step in 1..=40 {
-        let stats = sim.step(dt).unwrap();
-        let error = stats.error_estimate.expect("asked for");
-        assert!(
-            stats.converged && error <= 1e-6 / 11.0,
-            "cloth, step {step}: {error:e} m"
-        );
-        contacts += stats.contacts;
-        factorizations += stats.factorizations;
-    }
-    println!("cloth on the sphere: {factorizations} factorisations, {contacts} contacts");
-    assert!(contacts > 0);
-    // It rests on the sphere: no particle inside it (beyond the contact's tolerance).
-    let inside = sim
-        .state()
-        .positions()
-        .iter()
-        .map(|p| problems::SPHERE_RADIUS - (p - problems::SPHERE_CENTRE).norm())
-        .fold(f64::NEG_INFINITY, f64::max);
-    assert!(inside < 1e-3, "{inside} m inside the sphere");
+    let (chain, cloth) = common::converges_on_the_stiff_chain_and_cloth_on_a_sphere(options);
+    println!("{chain} factorisations on the chain, {cloth} on the cloth on the sphere");
 }
 
 /// Where a factor kept from earlier steps no longer serves, the step tries the matrix at its

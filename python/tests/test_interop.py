@@ -163,6 +163,35 @@ def test_integrator_names_and_options():
         mote.NewtonOptions(linear_solver="lu")
 
 
+def test_mixed_precision_cholesky_is_named_pickles_and_solves_as_double():
+    """The mixed-precision solver round-trips by name and pickle, and its linearised steps on a
+    cloth stay within 1e-6 of the distance fallen of the double-precision ones: the solves
+    it refines stop at 1e-6 of their size (tests/mixed_precision.rs); this damped cloth's
+    Newton-CG, which starts from a checked single-precision solve, measured 9e-10."""
+    mixed = mote.LinearSolver.mixed_precision_cholesky()
+    assert repr(mixed) == "mote.LinearSolver.mixed_precision_cholesky()"
+    assert pickle.loads(pickle.dumps(mixed)) == mixed != mote.LinearSolver.cholesky()
+    # NewtonOptions.linearized() with the solver chosen.
+    def linearized(solver):
+        return mote.NewtonOptions(
+            max_iterations=1, position_tolerance=0.0, line_search=False,
+            accept_unconverged=True, linear_solver=solver,
+        )
+
+    assert linearized(mote.LinearSolver.cholesky()) == mote.NewtonOptions.linearized()
+    options = linearized(mixed)
+    assert pickle.loads(pickle.dumps(mote.BackwardEuler(options))).options == options
+    runs = []
+    for solver in (mote.LinearSolver.cholesky(), mixed):
+        sim = mote.Simulation(problems.cloth(24, 1e4), mote.BackwardEuler(linearized(solver)))
+        sim.advance(1.0 / 60.0, 5)
+        runs.append(np.array(sim.state().positions))
+    start = np.array(problems.cloth(24, 1e4).positions)
+    fallen = np.abs(runs[0] - start).max()
+    assert fallen > 1e-3
+    assert np.abs(runs[1] - runs[0]).max() <= 1e-6 * fallen
+
+
 def test_steps_release_the_gil():
     """A Python thread keeps running while a long step runs in Rust."""
     sim = mote.Simulation(problems.cloth(24, 1e3), mote.BackwardEuler())

@@ -151,3 +151,63 @@ pub fn relabelled(scene: &Scene, label: &[usize]) -> Scene {
         .unwrap();
     out
 }
+
+/// Backward Euler with `options` (which must estimate the error) on the two scenes issue 12
+/// asks every solver option to converge on: the stiff chain (20 particles, k = 1e8, 60 steps
+/// of 1/60 s), which must settle within 1e-9 m of its analytic equilibrium, and
+/// cloth-on-sphere-12 (40 steps), which must touch the sphere and rest on it, every step
+/// converged within 1e-6 of the smallest rest length. Returns the factorisations each took.
+#[cfg(feature = "implicit")]
+pub fn converges_on_the_stiff_chain_and_cloth_on_a_sphere(
+    options: mote::NewtonOptions,
+) -> (u64, u64) {
+    use mote::{BackwardEuler, problems};
+    let dt = 1.0 / 60.0;
+    let (n, k, mass, spacing) = (20, 1e8, 0.01, 0.05);
+    let chain = problems::chain(n, k, 0.01, mass, spacing).unwrap();
+    let mut sim = Simulation::new(chain, BackwardEuler::new(options));
+    let mut chain_factorizations = 0;
+    for step in 1..=60 {
+        let stats = sim.step(dt).unwrap();
+        let error = stats.error_estimate.expect("asked for");
+        assert!(
+            stats.converged && error <= 1e-6 * spacing,
+            "chain, step {step}: {error:e} m"
+        );
+        chain_factorizations += stats.factorizations;
+    }
+    let equilibrium = problems::chain_equilibrium(n, k, mass, spacing);
+    let off = sim
+        .state()
+        .positions()
+        .iter()
+        .zip(&equilibrium)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, Real::max);
+    assert!(off <= 1e-9, "{off:e} m from equilibrium");
+
+    let scene = problems::cloth_on_sphere(12, 1e3).unwrap();
+    let mut sim = Simulation::new(scene, BackwardEuler::new(options));
+    let (mut contacts, mut cloth_factorizations) = (0, 0);
+    for step in 1..=40 {
+        let stats = sim.step(dt).unwrap();
+        let error = stats.error_estimate.expect("asked for");
+        // cloth-on-sphere-12: rest length 1/11 m.
+        assert!(
+            stats.converged && error <= 1e-6 / 11.0,
+            "cloth, step {step}: {error:e} m"
+        );
+        contacts += stats.contacts;
+        cloth_factorizations += stats.factorizations;
+    }
+    assert!(contacts > 0);
+    // It rests on the sphere: no particle inside it (beyond the contact's tolerance).
+    let inside = sim
+        .state()
+        .positions()
+        .iter()
+        .map(|p| problems::SPHERE_RADIUS - (p - problems::SPHERE_CENTRE).norm())
+        .fold(Real::NEG_INFINITY, Real::max);
+    assert!(inside < 1e-3, "{inside} m inside the sphere");
+    (chain_factorizations, cloth_factorizations)
+}

@@ -12,7 +12,7 @@ use faer::matrix_free::conjugate_gradient::{
 use faer::matrix_free::{LinOp, Precond};
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, SymbolicCholesky, factorize_symbolic_cholesky,
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, factorize_symbolic_cholesky,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, MatRef, Par, Side};
@@ -157,17 +157,68 @@ impl BlockMatrix {
 /// Sparse Cholesky of a [`BlockMatrix`] with faer: the compressed-column pattern (lower
 /// triangle) and the symbolic factorisation are made once; [`Cholesky::factorize`] scatters
 /// the blocks into it and refactorises numerically, reusing every buffer.
+///
+/// **Mixed precision** ([`LinearSolver::MixedPrecisionCholesky`](crate::LinearSolver)). The
+/// factorisation is made in single precision: it takes about two thirds of the
+/// double-precision time, and each solve with it moves half the bytes (`benches/README.md`,
+/// issue 12). A solve ([`Cholesky::solve_in_place`]) refines the single-precision solution in
+/// double precision (iterative refinement: the residual of the matrix as given, in `f64`,
+/// solved again with the factor) to [`REFINED`]; a preconditioner
+/// ([`Cholesky::precondition_in_place`]) is one solve with the factor. A matrix positive
+/// definite by construction that does not factorise in single precision is factorised in
+/// double; where a refinement stalls (a condition near `1 / f32::EPSILON`) the matrix is
+/// factorised again in double precision. Either way the solver keeps double precision from
+/// then on: a scene's conditioning is mostly its stiffnesses, masses and step, so its next
+/// matrices would fail likewise (on cloth-100 at k = 1e7, trying each in single precision
+/// again made the steps slower than double precision alone).
 pub(crate) struct Cholesky {
     n: usize,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<Real>,
+    /// `values` in single precision, for the single-precision factorisation.
+    values32: Vec<f32>,
     /// Rank of each off-diagonal block among the off-diagonal blocks of its block column.
     off_rank: Vec<usize>,
     symbolic: SymbolicCholesky<usize>,
+    /// The single-precision factor.
+    factor32: Vec<f32>,
+    /// The double-precision factor (in mixed precision, for the matrices single precision
+    /// does not resolve; made with the rest, so that no step allocates).
     factor: Vec<Real>,
+    /// Which factor holds the last factorisation.
+    held: Precision,
+    /// Whether factorisations are tried in single precision first.
+    single: bool,
+    /// The refinement's right-hand side and residual, and the single-precision solve's
+    /// vector.
+    b: Vec<Real>,
+    r: Vec<Real>,
+    z32: Vec<f32>,
     mem: MemBuffer,
 }
+
+/// The precision of a factor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Precision {
+    Single,
+    Double,
+}
+
+/// The relative size, in the largest component, of the last refinement's correction at which
+/// a refined solve stops. Each refinement multiplies the error by about the condition number
+/// times `f32::EPSILON` (1e-3 to 1e-4 measured on cloth-100's Newton matrices at k = 1e3 to
+/// 1e9), so the solution is left within about 1e-9 of the exact one relative to its size:
+/// below the 1e-6 of a rest length the Newton iteration's stopping rule asks of a correction,
+/// and below a double-precision factorisation's own rounding on these matrices (1e-11 to
+/// 1e-13) only by a few digits.
+const REFINED: Real = 1e-6;
+
+/// The most refinements of one solve, and the ratio of two successive corrections above which
+/// the refinement is taken to stall (the factor's single precision does not resolve the
+/// matrix).
+const MAX_REFINEMENTS: usize = 8;
+pub(crate) const STALLED: Real = 0.25;
 
 impl std::fmt::Debug for Cholesky {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -175,6 +226,7 @@ impl std::fmt::Debug for Cholesky {
             .field("n", &self.n)
             .field("nnz", &self.values.len())
             .field("factor_nnz", &self.factor.len())
+            .field("single", &self.single)
             .finish()
     }
 }
@@ -201,8 +253,9 @@ const SUPERNODAL_THRESHOLD: SupernodalThreshold = SupernodalThreshold(5.0 / 40.0
 impl Cholesky {
     /// The pattern and symbolic factorisation for `m`'s block structure, or the number of
     /// entries the factor would have if that is more than [`MAX_FILL`] times the matrix's
-    /// (and more than [`FILL_FLOOR`]).
-    pub fn new(m: &BlockMatrix) -> Result<Self, usize> {
+    /// (and more than [`FILL_FLOOR`]). `single` asks for factorisations in single
+    /// precision where they serve (the mixed precision above).
+    pub fn new(m: &BlockMatrix, single: bool) -> Result<Self, usize> {
         let nb = m.block_count();
         let n = 3 * nb;
         // Off-diagonal blocks of each block column, sorted by block row.
@@ -239,26 +292,44 @@ impl Cholesky {
         if entries > FILL_FLOOR && entries > MAX_FILL * row_idx.len() {
             return Err(entries);
         }
-        let factor = vec![0.0; entries];
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<Real>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<Real>(1, Par::Seq),
+            symbolic.factorize_numeric_llt_scratch::<f32>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f32>(1, Par::Seq),
         ]);
+        // The single-precision buffers, and the refinement's, only where they serve.
+        let (values32, factor32, work) = if single {
+            (row_idx.len(), entries, n)
+        } else {
+            (0, 0, 0)
+        };
         Ok(Cholesky {
             n,
             values: vec![0.0; row_idx.len()],
+            values32: vec![0.0; values32],
             col_ptr,
             row_idx,
             off_rank,
             symbolic,
-            factor,
+            factor32: vec![0.0; factor32],
+            factor: vec![0.0; entries],
+            held: Precision::Double,
+            single,
+            b: vec![0.0; work],
+            r: vec![0.0; work],
+            z32: vec![0.0; work],
             mem: MemBuffer::new(req),
         })
     }
 
     /// Copies `m`'s blocks into the pattern and factorises. `Err` if `m` is not numerically
-    /// positive definite.
-    pub fn factorize(&mut self, m: &BlockMatrix) -> Result<(), LinearSolveFailure> {
+    /// positive definite. `positive` says that `m` is positive definite by construction:
+    /// then a single-precision factorisation that fails is taken for a lack of precision and
+    /// made again in double. Otherwise it is taken for the matrix's (a Newton matrix where
+    /// springs buckle: on cloth-100, 215 of 215 such matrices failed in double precision
+    /// too), and not made again.
+    pub fn factorize(&mut self, m: &BlockMatrix, positive: bool) -> Result<(), LinearSolveFailure> {
         for (j, d) in m.diag.iter().enumerate() {
             for q in 0..3 {
                 let start = self.col_ptr[3 * j + q];
@@ -275,38 +346,191 @@ impl Cholesky {
                 }
             }
         }
-        let pattern = SymbolicSparseColMatRef::new_checked(
-            self.n,
-            self.n,
-            &self.col_ptr,
-            None,
-            &self.row_idx,
-        );
-        let a = SparseColMatRef::new(pattern, &self.values);
-        self.symbolic
-            .factorize_numeric_llt(
-                &mut self.factor,
-                a,
-                Side::Lower,
-                LltRegularization::default(),
-                Par::Seq,
-                MemStack::new(&mut self.mem),
-                Default::default(),
-            )
-            .map(|_| ())
-            .map_err(|_| LinearSolveFailure::NotPositiveDefinite)
+        if self.single {
+            for (v32, &v) in self.values32.iter_mut().zip(&self.values) {
+                *v32 = v as f32;
+            }
+            if self.factorize_single() {
+                self.held = Precision::Single;
+                return Ok(());
+            }
+            if !positive {
+                return Err(LinearSolveFailure::NotPositiveDefinite);
+            }
+            self.single = false;
+        }
+        self.factorize_double()
     }
 
-    /// Solves `A x = b` in place with the last factorisation.
-    pub fn solve_in_place(&mut self, rhs: &mut [Real]) {
-        let llt = faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic, &self.factor);
+    /// Factorises `values32` into `factor32`; whether it was positive definite.
+    fn factorize_single(&mut self) -> bool {
+        let pattern = (self.n, &self.col_ptr[..], &self.row_idx[..]);
+        let mem = MemStack::new(&mut self.mem);
+        numeric_llt(
+            &self.symbolic,
+            pattern,
+            &self.values32,
+            &mut self.factor32,
+            mem,
+        )
+    }
+
+    /// Factorises `values` into `factor`; `Err` if not positive definite.
+    fn factorize_double(&mut self) -> Result<(), LinearSolveFailure> {
+        self.held = Precision::Double;
+        let pattern = (self.n, &self.col_ptr[..], &self.row_idx[..]);
+        let mem = MemStack::new(&mut self.mem);
+        if numeric_llt(&self.symbolic, pattern, &self.values, &mut self.factor, mem) {
+            Ok(())
+        } else {
+            Err(LinearSolveFailure::NotPositiveDefinite)
+        }
+    }
+
+    /// Applies the last factorisation's inverse to `rhs` in place: one solve with the factor,
+    /// in its precision (within about 1e-3 of the exact solution, relative to its size, in
+    /// single precision). For preconditioners and for iterations that correct their own
+    /// residual.
+    pub fn precondition_in_place(&mut self, rhs: &mut [Real]) {
+        match self.held {
+            Precision::Double => {
+                let llt = LltRef::new(&self.symbolic, &self.factor);
+                let n = self.n;
+                llt.solve_in_place_with_conj(
+                    Conj::No,
+                    MatMut::from_column_major_slice_mut(rhs, n, 1),
+                    Par::Seq,
+                    MemStack::new(&mut self.mem),
+                );
+            }
+            Precision::Single => {
+                for (z, &r) in self.z32.iter_mut().zip(rhs.iter()) {
+                    *z = r as f32;
+                }
+                self.solve_single();
+                for (x, &z) in rhs.iter_mut().zip(&self.z32) {
+                    *x = Real::from(z);
+                }
+            }
+        }
+    }
+
+    /// `z32 = L^-T L^-1 z32` with the single-precision factor.
+    fn solve_single(&mut self) {
+        let llt = LltRef::new(&self.symbolic, &self.factor32);
         let n = self.n;
         llt.solve_in_place_with_conj(
             Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            MatMut::from_column_major_slice_mut(&mut self.z32, n, 1),
             Par::Seq,
             MemStack::new(&mut self.mem),
         );
+    }
+
+    /// Solves `A x = b` in place with the last factorisation: in double precision, or in
+    /// single precision refined in double to [`REFINED`]. Where the refinement stalls, the
+    /// matrix is factorised again in double precision, which can find it not positive
+    /// definite after all: then `Err`.
+    pub fn solve_in_place(&mut self, rhs: &mut [Real]) -> Result<(), LinearSolveFailure> {
+        self.refine_in_place(rhs, REFINED)
+    }
+
+    /// [`Cholesky::solve_in_place`] to the relative correction `tolerance` instead of
+    /// [`REFINED`]: at [`STALLED`], a solve checked by one refinement, for a preconditioner
+    /// whose quality must be known (the refinement stalls where single precision does not
+    /// resolve the matrix, and double precision takes over).
+    pub fn refine_in_place(
+        &mut self,
+        rhs: &mut [Real],
+        tolerance: Real,
+    ) -> Result<(), LinearSolveFailure> {
+        if self.held == Precision::Double {
+            self.precondition_in_place(rhs);
+            return Ok(());
+        }
+        self.b.copy_from_slice(rhs);
+        self.precondition_in_place(rhs);
+        let mut last = Real::INFINITY;
+        for _ in 0..MAX_REFINEMENTS {
+            // r = b - A x, in double precision.
+            symmetric_mul(&self.col_ptr, &self.row_idx, &self.values, rhs, &mut self.r);
+            for (r, &b) in self.r.iter_mut().zip(&self.b) {
+                *r = b - *r;
+            }
+            for (z, &r) in self.z32.iter_mut().zip(&self.r) {
+                *z = r as f32;
+            }
+            self.solve_single();
+            let (mut size, mut correction, mut finite) = (0.0 as Real, 0.0 as Real, true);
+            for (x, &z) in rhs.iter_mut().zip(&self.z32) {
+                *x += Real::from(z);
+                size = size.max(x.abs());
+                correction = correction.max(Real::from(z).abs());
+                finite &= x.is_finite();
+            }
+            // (A value beyond single precision's range is no solution either.)
+            if finite && correction <= tolerance * size {
+                return Ok(());
+            }
+            if !finite || correction > STALLED * last {
+                break;
+            }
+            last = correction;
+        }
+        // Single precision does not resolve this matrix: it is made again in double, and so
+        // are the ones after it.
+        self.single = false;
+        self.factorize_double()?;
+        rhs.copy_from_slice(&self.b);
+        self.precondition_in_place(rhs);
+        Ok(())
+    }
+}
+
+/// faer's numeric `LL^T` of the matrix whose lower triangle `values` has the pattern `(n,
+/// col_ptr, row_idx)`, into `factor`; whether it was positive definite.
+fn numeric_llt<T: faer::traits::ComplexField>(
+    symbolic: &SymbolicCholesky<usize>,
+    (n, col_ptr, row_idx): (usize, &[usize], &[usize]),
+    values: &[T],
+    factor: &mut [T],
+    mem: &mut MemStack,
+) -> bool {
+    let pattern = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
+    symbolic
+        .factorize_numeric_llt(
+            factor,
+            SparseColMatRef::new(pattern, values),
+            Side::Lower,
+            LltRegularization::default(),
+            Par::Seq,
+            mem,
+            Default::default(),
+        )
+        .is_ok()
+}
+
+/// `y = A x` for the symmetric matrix whose lower triangle is stored by columns
+/// (`col_ptr`, `row_idx`, `values`).
+fn symmetric_mul(
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    values: &[Real],
+    x: &[Real],
+    y: &mut [Real],
+) {
+    y.fill(0.0);
+    for (j, range) in col_ptr.windows(2).enumerate() {
+        let (rows, vals) = (&row_idx[range[0]..range[1]], &values[range[0]..range[1]]);
+        let xj = x[j];
+        let mut yj = 0.0;
+        for (&i, &v) in rows.iter().zip(vals) {
+            y[i] += v * xj;
+            if i != j {
+                yj += v * x[i];
+            }
+        }
+        y[j] += yj;
     }
 }
 
@@ -496,8 +720,8 @@ mod tests {
         let negative = Mat3::from_diagonal(&Vec3::new(2.0, 3.0, -1e-3));
         let m = pair(spd, negative, 0.5);
         assert!(m.has_indefinite_diagonal());
-        let mut cholesky = Cholesky::new(&m).expect("a small pattern");
-        assert!(cholesky.factorize(&m).is_err());
+        let mut cholesky = Cholesky::new(&m, false).expect("a small pattern");
+        assert!(cholesky.factorize(&m, false).is_err());
     }
 
     #[test]
@@ -507,12 +731,12 @@ mod tests {
         // (eigenvalues 1 -+ 2): the test must not claim more than the blocks show.
         let m = pair(spd, spd, 2.0);
         assert!(!m.has_indefinite_diagonal());
-        let mut cholesky = Cholesky::new(&m).expect("a small pattern");
-        assert!(cholesky.factorize(&m).is_err());
+        let mut cholesky = Cholesky::new(&m, false).expect("a small pattern");
+        assert!(cholesky.factorize(&m, false).is_err());
         // Positive definite coupled blocks factorise.
         let m = pair(spd, spd, 0.5);
         assert!(!m.has_indefinite_diagonal());
-        assert!(cholesky.factorize(&m).is_ok());
+        assert!(cholesky.factorize(&m, true).is_ok());
     }
 
     #[test]
@@ -524,5 +748,88 @@ mod tests {
         assert!(!m.has_indefinite_diagonal());
         let clearly = Mat3::from_diagonal(&Vec3::new(1.0, 1.0, -2e-8));
         assert!(pair(Mat3::identity(), clearly, 0.0).has_indefinite_diagonal());
+    }
+
+    /// A chain of `n` free particles of unit mass joined by springs of stiffness `k` (its
+    /// Newton matrix at rest, `h = 1`, the stiffness along the chain's direction `u` and a
+    /// tenth of it across): condition about `4 k`.
+    fn chain(n: usize, k: Real) -> BlockMatrix {
+        let springs: Vec<(usize, usize)> = (1..n).map(|i| (i - 1, i)).collect();
+        let mut m = BlockMatrix::new(&vec![1.0; n], springs, std::iter::empty());
+        let u = Vec3::new(1.0, 2.0, 2.0) / 3.0;
+        let block = (u * u.transpose()) * k + Mat3::identity() * (0.1 * k);
+        for d in &mut m.diag {
+            *d = Mat3::identity();
+        }
+        for (b, &(i, j)) in m.off_rc.clone().iter().enumerate() {
+            m.diag[i] += block;
+            m.diag[j] += block;
+            m.off[b] = -block;
+        }
+        m
+    }
+
+    /// The largest component of `a - b` relative to the largest of `b`.
+    fn relative(a: &[Real], b: &[Real]) -> Real {
+        let size = b.iter().fold(0.0 as Real, |s, x| s.max(x.abs()));
+        a.iter()
+            .zip(b)
+            .fold(0.0 as Real, |e, (x, y)| e.max((x - y).abs()))
+            / size
+    }
+
+    #[test]
+    fn a_mixed_precision_solve_is_refined_to_the_double_precision_solution() {
+        let n = 200;
+        let b: Vec<Real> = (0..3 * n)
+            .map(|i| ((i * 37) % 101) as Real - 50.0)
+            .collect();
+        // Conditions from 4e2 to 4e10: within single precision's reach, near its limit (the
+        // refinement stalls, and double precision takes over), and beyond it (the
+        // factorisation fails, the matrix being positive definite by construction).
+        let mut paths = Vec::new();
+        for k in [1e2, 1e6, 1e7, 1e10] {
+            let m = chain(n, k);
+            let mut double = Cholesky::new(&m, false).unwrap();
+            double.factorize(&m, true).unwrap();
+            let mut exact = b.clone();
+            double.solve_in_place(&mut exact).unwrap();
+            let mut mixed = Cholesky::new(&m, true).unwrap();
+            mixed.factorize(&m, true).unwrap();
+            let factorised = mixed.held;
+            let mut once = b.clone();
+            mixed.precondition_in_place(&mut once);
+            let mut refined = b.clone();
+            mixed.solve_in_place(&mut refined).unwrap();
+            paths.push((factorised, mixed.held));
+            // The refinement stops once its last correction is below `REFINED` of the
+            // solution and the corrections contract by at least `STALLED` (otherwise double
+            // precision takes over), so what is left is below REFINED * STALLED / (1 -
+            // STALLED) = REFINED / 3 of it; double precision's own rounding is far below.
+            let error = relative(&refined, &exact);
+            let once = relative(&once, &exact);
+            println!(
+                "k = {k:e}: one solve {once:.1e}, refined {error:.1e}, {factorised:?} then {:?}",
+                mixed.held
+            );
+            assert!(error <= REFINED / 3.0, "k = {k:e}: refined to {error:e}");
+            if factorised == Precision::Single {
+                // A single-precision solve alone is that precision's: more than the
+                // refinement leaves, and at least f32's rounding.
+                assert!(once > error && once > 1e-8, "k = {k:e}: one solve {once:e}");
+            } else {
+                assert_eq!(once, 0.0, "k = {k:e}: the double-precision factor's solve");
+            }
+        }
+        use Precision::{Double, Single};
+        assert_eq!(
+            paths,
+            [
+                (Single, Single),
+                (Single, Single),
+                (Single, Double),
+                (Double, Double)
+            ]
+        );
     }
 }

@@ -186,8 +186,9 @@ impl From<Hessian> for PyHessian {
 }
 
 /// The linear solver for Newton's correction (Rust's `LinearSolver`):
-/// `LinearSolver.cholesky()` (faer's sparse Cholesky, the default) or
-/// `LinearSolver.conjugate_gradient(tolerance=1e-6, max_iterations=500)`.
+/// `LinearSolver.cholesky()` (faer's sparse Cholesky, the default),
+/// `LinearSolver.mixed_precision_cholesky()` (factorised in single precision, solves refined
+/// in double) or `LinearSolver.conjugate_gradient(tolerance=1e-6, max_iterations=500)`.
 #[pyclass(name = "LinearSolver", module = "mote", frozen, eq, from_py_object)]
 #[derive(Clone, Copy, PartialEq)]
 pub struct PyLinearSolver(pub LinearSolver);
@@ -198,6 +199,15 @@ impl PyLinearSolver {
     #[staticmethod]
     fn cholesky() -> Self {
         PyLinearSolver(LinearSolver::Cholesky)
+    }
+
+    /// faer's sparse Cholesky factorised in single precision, each solve Newton's direction
+    /// rests on refined in double precision; a matrix single precision does not resolve is
+    /// factorised again in double. On cloth-100 a linearised step takes about 0.7 times the
+    /// time of `cholesky()`; the converged iteration's counts can grow on buckling steps.
+    #[staticmethod]
+    fn mixed_precision_cholesky() -> Self {
+        PyLinearSolver(LinearSolver::MixedPrecisionCholesky)
     }
 
     /// faer's conjugate gradients with a 3x3 block-Jacobi preconditioner, to the relative
@@ -230,6 +240,9 @@ impl PyLinearSolver {
     fn __repr__(&self) -> String {
         match self.0 {
             LinearSolver::Cholesky => "mote.LinearSolver.cholesky()".into(),
+            LinearSolver::MixedPrecisionCholesky => {
+                "mote.LinearSolver.mixed_precision_cholesky()".into()
+            }
             LinearSolver::ConjugateGradient {
                 tolerance,
                 max_iterations,
@@ -244,6 +257,9 @@ impl PyLinearSolver {
         match self.0 {
             LinearSolver::Cholesky => {
                 (cls.getattr("cholesky")?, PyTuple::empty(py)).into_pyobject(py)
+            }
+            LinearSolver::MixedPrecisionCholesky => {
+                (cls.getattr("mixed_precision_cholesky")?, PyTuple::empty(py)).into_pyobject(py)
             }
             LinearSolver::ConjugateGradient {
                 tolerance,

@@ -6,13 +6,26 @@ use std::time::Instant;
 use crate::error::{ForceFault, StepError};
 use crate::forces::{JacobianBlock, jacobian, spring};
 use crate::integrate::forces::force_failure;
-use crate::linsolve::{BlockMatrix, NONE};
+use crate::linsolve::{BlockMatrix, NONE, STALLED};
 use crate::math::{Mat3, Real, Vec3, outer};
 use crate::scene::Scene;
 use crate::stats::StepStats;
 
 use super::newton_cg::truncated_cg;
 use super::{Hessian, LinearSolver, NewtonSolver, StepProblem};
+
+/// How a system is solved with the sparse Cholesky's factor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Solve {
+    /// To the factor's full accuracy (refined where the factor is in single precision).
+    Exact,
+    /// As a preconditioner whose accuracy is checked: one refinement where the factor is in
+    /// single precision, to a quarter of the solution.
+    Checked,
+    /// One application of the factor's inverse: for a preconditioner, or an iteration that
+    /// corrects its own residual.
+    Preconditioner,
+}
 
 /// The conjugate gradients taking over from a Cholesky factor whose fill is dense (see
 /// [`LinearSolver::Cholesky`]): relative tolerance and iteration cap.
@@ -48,7 +61,7 @@ impl NewtonSolver {
                 self.forget_factor();
             } else {
                 self.rhs.copy_from_slice(&self.gradient);
-                if self.solve_linear(false, stats) {
+                if self.solve_linear(false, self.direction_solve(false), stats) {
                     self.newton_step.copy_from_slice(&self.rhs);
                     return Ok(());
                 }
@@ -58,7 +71,7 @@ impl NewtonSolver {
         self.projected = true;
         self.assemble(scene, h, true, stats);
         self.rhs.copy_from_slice(&self.gradient);
-        if self.solve_linear(true, stats) {
+        if self.solve_linear(true, self.direction_solve(true), stats) {
             self.newton_step.copy_from_slice(&self.rhs);
             return Ok(());
         }
@@ -85,7 +98,7 @@ impl NewtonSolver {
             let (y, t, jacobian) = (&self.y, &self.tension, &self.jacobian[range]);
             assemble(&mut self.blocks, p.scene, y, t, jacobian, p.h, true);
             stats.jacobian_assemblies += 1;
-            if !self.solve_linear(true, stats) {
+            if !self.solve_linear(true, Solve::Preconditioner, stats) {
                 return force;
             }
         }
@@ -122,7 +135,7 @@ impl NewtonSolver {
         self.set_gradient(p);
         self.assemble_at_lengths(p, stats);
         self.rhs.copy_from_slice(&self.gradient);
-        if !self.solve_linear(true, stats) {
+        if !self.solve_linear(true, Solve::Exact, stats) {
             return Ok(Real::INFINITY);
         }
         if p.scene.force_count() == 0 && self.cholesky.is_some() {
@@ -154,11 +167,11 @@ impl NewtonSolver {
         let cholesky = self.cholesky.as_mut()?;
         let started = Instant::now();
         self.newton_step.copy_from_slice(&self.gradient);
-        cholesky.solve_in_place(&mut self.newton_step);
+        cholesky.precondition_in_place(&mut self.newton_step);
         let blocks = &self.blocks;
         let (iterations, converged) = truncated_cg(
             |p, q| blocks.mul(p, q),
-            |z| cholesky.solve_in_place(z),
+            |z| cholesky.precondition_in_place(z),
             &self.gradient,
             &self.newton_step,
             &mut self.rhs,
@@ -223,12 +236,10 @@ impl NewtonSolver {
             self.rhs[3 * k..3 * k + 3].copy_from_slice(&[r.x, r.y, r.z]);
         }
         if reuse {
-            let started = Instant::now();
-            if let Some(cholesky) = &mut self.cholesky {
-                cholesky.solve_in_place(&mut self.rhs);
+            if !self.solve_factored(Solve::Exact, stats) {
+                return Ok(false);
             }
-            stats.solve_time += started.elapsed();
-        } else if !self.solve_linear(true, stats) {
+        } else if !self.solve_linear(true, Solve::Exact, stats) {
             return Ok(false);
         }
         for (k, &i) in self.blocks.free_particles.iter().enumerate() {
@@ -303,7 +314,7 @@ impl NewtonSolver {
         let matrix = if projected { &self.blocks } else { &self.full };
         let cholesky = self.cholesky.as_mut().expect("a sparse Cholesky");
         let started = Instant::now();
-        let factored = cholesky.factorize(matrix).is_ok();
+        let factored = cholesky.factorize(matrix, projected).is_ok();
         self.forget_factor();
         self.factored = factored;
         stats.factorization_time += started.elapsed();
@@ -319,24 +330,55 @@ impl NewtonSolver {
         (self.measured, self.held, self.factored) = (None, None, false);
     }
 
-    /// Solves `rhs` in place with the sparse Cholesky's current factor (which must exist).
-    pub(super) fn solve_factored(&mut self, stats: &mut StepStats) {
+    /// How Newton's direction is solved: exactly where the factorised system's solution is
+    /// the direction ([`Self::newton_cg`] leaves it as it is); where Newton–CG goes on from
+    /// it, checked by one refinement, which is what finds a matrix a mixed-precision factor
+    /// does not resolve (on cloth-100 at k = 1e7, its projected matrices: one solve with such
+    /// a factor is wrong by 30 times the solution, no preconditioner).
+    fn direction_solve(&self, projected: bool) -> Solve {
+        if self.options.hessian == Hessian::Projected || !(projected || self.has_dampers) {
+            Solve::Exact
+        } else {
+            Solve::Checked
+        }
+    }
+
+    /// Solves `rhs` in place with the sparse Cholesky's current factor (which must exist), as
+    /// `solve` asks; false where an exact solve found the matrix not positive definite after
+    /// all (see [`Cholesky`](crate::linsolve::Cholesky)'s mixed precision).
+    pub(super) fn solve_factored(&mut self, solve: Solve, stats: &mut StepStats) -> bool {
         let cholesky = self.cholesky.as_mut().expect("a sparse Cholesky");
         let started = Instant::now();
-        cholesky.solve_in_place(&mut self.rhs);
+        let solved = match solve {
+            Solve::Exact => cholesky.solve_in_place(&mut self.rhs).is_ok(),
+            Solve::Checked => cholesky.refine_in_place(&mut self.rhs, STALLED).is_ok(),
+            Solve::Preconditioner => {
+                cholesky.precondition_in_place(&mut self.rhs);
+                true
+            }
+        };
         stats.solve_time += started.elapsed();
+        if !solved {
+            self.forget_factor();
+        }
+        solved
     }
 
     /// Solves the factorised system for `rhs` in place, with the full matrix or the projected
-    /// one; false if that matrix is not positive definite.
-    pub(super) fn solve_linear(&mut self, projected: bool, stats: &mut StepStats) -> bool {
+    /// one (with the sparse Cholesky, as `solve` asks); false if that matrix is not positive
+    /// definite.
+    pub(super) fn solve_linear(
+        &mut self,
+        projected: bool,
+        solve: Solve,
+        stats: &mut StepStats,
+    ) -> bool {
         let matrix = if projected { &self.blocks } else { &self.full };
         if self.cholesky.is_some() {
             if !self.factorize(projected, stats) {
                 return false;
             }
-            self.solve_factored(stats);
-            true
+            self.solve_factored(solve, stats)
         } else if let Some(cg) = &mut self.cg {
             let (tolerance, max_iterations) = match self.options.linear_solver {
                 LinearSolver::ConjugateGradient {
@@ -344,7 +386,7 @@ impl NewtonSolver {
                     max_iterations,
                 } => (tolerance, max_iterations),
                 // Cholesky asked for, but its fill is dense.
-                LinearSolver::Cholesky => DENSE_FILL_CG,
+                LinearSolver::Cholesky | LinearSolver::MixedPrecisionCholesky => DENSE_FILL_CG,
             };
             let started = Instant::now();
             let result = cg.solve_in_place(matrix, &mut self.rhs, tolerance, max_iterations);

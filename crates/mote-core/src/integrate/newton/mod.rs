@@ -180,10 +180,12 @@ impl NewtonSolver {
         let (cholesky, cg) = match options.linear_solver {
             _ if !direct => (None, None),
             // A dense fill makes conjugate gradients the better tool (see `linsolve::MAX_FILL`).
-            LinearSolver::Cholesky => match Cholesky::new(&blocks) {
-                Ok(cholesky) => (Some(cholesky), None),
-                Err(_) => (None, Some(ConjugateGradient::new(&blocks))),
-            },
+            solver @ (LinearSolver::Cholesky | LinearSolver::MixedPrecisionCholesky) => {
+                match Cholesky::new(&blocks, solver == LinearSolver::MixedPrecisionCholesky) {
+                    Ok(cholesky) => (Some(cholesky), None),
+                    Err(_) => (None, Some(ConjugateGradient::new(&blocks))),
+                }
+            }
             LinearSolver::ConjugateGradient { .. } => (None, Some(ConjugateGradient::new(&blocks))),
         };
         let has_dampers = scene.has_dampers();

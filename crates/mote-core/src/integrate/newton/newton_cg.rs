@@ -36,7 +36,7 @@ impl NewtonSolver {
         let dampers = self.has_dampers.then_some(self.w.as_slice());
         stats.linear_iterations += truncated_cg(
             |p, q| newton_operator(full, scene, y, dampers, h, p, q),
-            |z| cholesky.solve_in_place(z),
+            |z| cholesky.precondition_in_place(z),
             &self.gradient,
             &self.newton_step,
             &mut self.rhs,

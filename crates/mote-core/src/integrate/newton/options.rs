@@ -31,6 +31,26 @@ pub enum LinearSolver {
     /// [`crate::StepStats::factorizations`] stays 0.
     #[default]
     Cholesky,
+    /// [`LinearSolver::Cholesky`] with the factorisation made in single precision. A solve
+    /// that is Newton's direction is refined in double precision (iterative refinement
+    /// against the matrix in double precision, until the last correction is below 1e-6 of
+    /// the solution); one that Newton–CG goes on from is checked by one refinement; as a
+    /// preconditioner (inside Newton–CG, the simplified iteration) the factor is applied
+    /// once. Where single precision does not resolve a matrix (its refinement stalls, or a
+    /// matrix positive definite by construction does not factorise), that matrix and every
+    /// later one are factorised in double precision.
+    ///
+    /// On cloth-100 (30,000 unknowns) a factorisation takes about two thirds of the time and
+    /// a solve with the factor moves half the bytes: a linearised step
+    /// ([`NewtonOptions::linearized`]) takes 103 to 107 ms against 136 to 140 ms
+    /// (`benches/README.md`, issue 12). It is not the default: in the converged iteration a
+    /// Newton iteration costs 0.7 to 0.9 times as much, but on the buckling cloth the
+    /// iteration counts move with the rounding, by up to two times (a single-precision
+    /// factor resolves the soft directions of a nearly singular matrix less well): 3 steps
+    /// took 1.13 times as long at k = 1e3, 0.56 times at 1e5 and 0.96 times at 1e7. Momentum
+    /// is conserved to the refinement's tolerance instead of round-off (an exact solve
+    /// conserves it whatever the iteration's residual).
+    MixedPrecisionCholesky,
     /// faer's conjugate gradients with a 3x3 block-Jacobi preconditioner.
     ConjugateGradient {
         /// Relative residual at which CG stops.

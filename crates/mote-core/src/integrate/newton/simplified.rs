@@ -27,6 +27,7 @@ use crate::error::StepError;
 use crate::math::{EPS, Real, Vec3};
 use crate::stats::StepStats;
 
+use super::direction::Solve;
 use super::line_search::ARMIJO;
 use super::newton_cg::dot;
 use super::stopping::ROUNDOFF_ULPS;
@@ -225,7 +226,7 @@ impl NewtonSolver {
             stats.simplified_iterations += 1;
             self.set_gradient(p);
             self.rhs.copy_from_slice(&self.gradient);
-            self.solve_factored(stats);
+            self.solve_factored(Solve::Preconditioner, stats);
             let stalled = self.stalled(1.0);
             // The correction descends `E` (its matrix is positive definite): a full one that
             // does not decrease it enough heads for another root than a minimum, such as a
