@@ -333,8 +333,8 @@ impl NewtonSolver {
     /// How Newton's direction is solved: exactly where the factorised system's solution is
     /// the direction ([`Self::newton_cg`] leaves it as it is); where Newton–CG goes on from
     /// it, checked by one refinement, which is what finds a matrix a mixed-precision factor
-    /// does not resolve (on cloth-100 at k = 1e7, its projected matrices: one solve with such
-    /// a factor is wrong by 30 times the solution, no preconditioner).
+    /// does not resolve (in `linsolve`'s unit test, a chain of condition 4e7: one solve with
+    /// its single-precision factor is off by 30 times the solution, no preconditioner).
     fn direction_solve(&self, projected: bool) -> Solve {
         if self.options.hessian == Hessian::Projected || !(projected || self.has_dampers) {
             Solve::Exact
