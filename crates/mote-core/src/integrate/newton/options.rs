@@ -42,8 +42,8 @@ pub enum LinearSolver {
     ///
     /// On cloth-100 (30,000 unknowns) a factorisation takes about two thirds of the time and
     /// a solve with the factor moves half the bytes: a linearised step
-    /// ([`NewtonOptions::linearized`]) takes 103 to 107 ms against 136 to 140 ms
-    /// (`benches/README.md`, issue 12). It is not the default: in the converged iteration a
+    /// ([`NewtonOptions::linearized`]) takes 103 to 107 ms against 136 to 140 ms, and on
+    /// cloth-316 2.1 to 2.3 s against 3.2 to 3.5 s (`benches/README.md`, issue 12). It is not the default: in the converged iteration a
     /// Newton iteration costs 0.7 to 0.9 times as much, but on the buckling cloth the
     /// iteration counts move with the rounding, by up to two times (a single-precision
     /// factor resolves the soft directions of a nearly singular matrix less well): 3 steps
