@@ -394,14 +394,8 @@ impl Cholesky {
     pub fn precondition_in_place(&mut self, rhs: &mut [Real]) {
         match self.held {
             Precision::Double => {
-                let llt = LltRef::new(&self.symbolic, &self.factor);
-                let n = self.n;
-                llt.solve_in_place_with_conj(
-                    Conj::No,
-                    MatMut::from_column_major_slice_mut(rhs, n, 1),
-                    Par::Seq,
-                    MemStack::new(&mut self.mem),
-                );
+                let mem = MemStack::new(&mut self.mem);
+                solve_llt(&self.symbolic, &self.factor, rhs, mem);
             }
             Precision::Single => {
                 for (z, &r) in self.z32.iter_mut().zip(rhs.iter()) {
@@ -417,14 +411,8 @@ impl Cholesky {
 
     /// `z32 = L^-T L^-1 z32` with the single-precision factor.
     fn solve_single(&mut self) {
-        let llt = LltRef::new(&self.symbolic, &self.factor32);
-        let n = self.n;
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut self.z32, n, 1),
-            Par::Seq,
-            MemStack::new(&mut self.mem),
-        );
+        let mem = MemStack::new(&mut self.mem);
+        solve_llt(&self.symbolic, &self.factor32, &mut self.z32, mem);
     }
 
     /// Solves `A x = b` in place with the last factorisation: in double precision, or in
@@ -508,6 +496,22 @@ fn numeric_llt<T: faer::traits::ComplexField>(
             Default::default(),
         )
         .is_ok()
+}
+
+/// `rhs = L^-T L^-1 rhs` with faer's factor `factor` of `symbolic`.
+fn solve_llt<T: faer::traits::ComplexField>(
+    symbolic: &SymbolicCholesky<usize>,
+    factor: &[T],
+    rhs: &mut [T],
+    mem: &mut MemStack,
+) {
+    let n = rhs.len();
+    LltRef::new(symbolic, factor).solve_in_place_with_conj(
+        Conj::No,
+        MatMut::from_column_major_slice_mut(rhs, n, 1),
+        Par::Seq,
+        mem,
+    );
 }
 
 /// `y = A x` for the symmetric matrix whose lower triangle is stored by columns
