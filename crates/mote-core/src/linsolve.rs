@@ -169,8 +169,9 @@ impl BlockMatrix {
 /// double; where a refinement stalls (a condition near `1 / f32::EPSILON`) the matrix is
 /// factorised again in double precision. Either way the solver keeps double precision from
 /// then on: a scene's conditioning is mostly its stiffnesses, masses and step, so its next
-/// matrices would fail likewise (on cloth-100 at k = 1e7, trying each in single precision
-/// again made the steps slower than double precision alone).
+/// matrices would fail likewise (on cloth-100 at k = 1e7, with every direction refined,
+/// trying each matrix in single precision again took 146 s per step against 62 s in double
+/// precision alone, `benches/README.md`).
 pub(crate) struct Cholesky {
     n: usize,
     col_ptr: Vec<usize>,
