@@ -9,7 +9,9 @@
 mod common;
 
 use mote::problems;
-use mote::{BackwardEuler, LinearSolver, NewtonOptions, Particle, Scene, Simulation, Spring};
+use mote::{
+    BackwardEuler, LinearSolver, NewtonOptions, Particle, Scene, Simulation, Spring, StepError,
+};
 
 const DT: f64 = 1.0 / 60.0;
 
@@ -98,4 +100,77 @@ fn a_linearised_step_is_the_double_precision_one_to_the_refinement() {
         apart <= 1e-6 * moved,
         "{apart:e} m apart after moving {moved} m"
     );
+}
+
+/// A chain swinging sideways under gravity from its rest state, its masses, stiffnesses and
+/// dampings all `scale` times those of a 10 g chain of 1e3 N springs: the backward Euler
+/// simulation (with `solver`), started.
+fn swinging_chain(scale: f64, solver: LinearSolver) -> Simulation {
+    let scene = problems::chain(12, 1e3 * scale, 0.5 * scale, 0.01 * scale, 0.05).unwrap();
+    let mut state = scene.initial_state();
+    for (i, v) in state.velocities_mut().iter_mut().enumerate() {
+        v.x = 0.2 * i as f64;
+    }
+    let options = NewtonOptions {
+        linear_solver: solver,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(scene, BackwardEuler::new(options));
+    sim.set_state(state).unwrap();
+    sim
+}
+
+#[test]
+fn a_scene_scaled_in_mass_beyond_single_precision_moves_as_the_unscaled_one() {
+    // Scaling every mass, stiffness and damping by the same factor scales every force and
+    // every Newton matrix by it and changes no motion. By a power of two the scaling is exact
+    // in floating point, so the motion is the same bits. 2^-130 (7e-40) and 2^130 (1e39) lie
+    // beyond single precision's range (1e-38 to 3e38): its factorisation must be made on a
+    // scaled matrix (before, it underflowed to a zero solution, "converged" without moving,
+    // or overflowed to a divergence the scene does not have).
+    for solver in [LinearSolver::Cholesky, LinearSolver::MixedPrecisionCholesky] {
+        let run = |scale: f64| {
+            let mut sim = swinging_chain(scale, solver);
+            sim.advance(DT, 10).unwrap();
+            sim.state().positions().to_vec()
+        };
+        let unit = run(1.0);
+        let start = swinging_chain(1.0, solver).state().positions().to_vec();
+        let moved = unit
+            .iter()
+            .zip(&start)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        assert!(moved > 0.1, "{solver:?}: the chain swung {moved} m");
+        for scale in [2f64.powi(-130), 2f64.powi(130)] {
+            assert_eq!(run(scale), unit, "{solver:?}, masses times {scale:e}");
+        }
+    }
+}
+
+#[test]
+fn a_newton_matrix_beyond_double_precision_is_reported_as_such() {
+    // Particles of 1e-30 kg on springs of 1 N per unit strain, 5 cm long: h^2 k / (l m) is
+    // 2e27 at dt = 1/60 s, beyond double precision. The matrix is positive definite, but no
+    // factorisation resolves it. Before, the step blamed a user force the scene does not have.
+    let scene = problems::chain(6, 1.0, 0.0, 1e-30, 0.05).unwrap();
+    for solver in [LinearSolver::Cholesky, LinearSolver::MixedPrecisionCholesky] {
+        let mut state = scene.initial_state();
+        state.velocities_mut()[6].x = 1.0;
+        let mut sim = Simulation::new(
+            scene.clone(),
+            BackwardEuler::new(NewtonOptions {
+                linear_solver: solver,
+                ..Default::default()
+            }),
+        );
+        sim.set_state(state.clone()).unwrap();
+        match sim.step(DT) {
+            Err(e @ StepError::SingularNewtonMatrix { step: 1 }) => {
+                assert!(e.to_string().contains("smaller dt"), "{e}");
+            }
+            other => panic!("{solver:?}: expected SingularNewtonMatrix, got {other:?}"),
+        }
+        assert_eq!(sim.state(), &state, "{solver:?}: the state is unchanged");
+    }
 }

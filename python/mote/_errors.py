@@ -65,7 +65,9 @@ class DivergenceError(MoteError, RuntimeError):
 class ConvergenceError(MoteError, RuntimeError):
     """Newton's method did not converge in an implicit step; the state is unchanged.
 
-    Attributes: ``step``, ``iterations``, ``residual`` (m/s).
+    Attributes: ``step``, ``iterations``, ``residual`` (m/s); only ``step`` where the
+    Newton matrix, positive definite by construction, does not factorise in double precision
+    (particles too light against their springs' ``h^2 k / l``: a condition beyond 1e16).
     """
 
 

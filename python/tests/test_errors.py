@@ -139,6 +139,20 @@ def test_convergence_error_reports_iterations_and_residual():
     assert sim.step_count == 0
 
 
+def test_a_newton_matrix_beyond_double_precision_is_a_convergence_error():
+    # Particles of 1e-30 kg on springs of 1 N: h^2 k / (l m) is about 1e27 at this step,
+    # beyond what a double-precision factorisation resolves, although the matrix is positive
+    # definite. The error says so and names the cure, rather than a force the scene lacks.
+    scene = mote.problems.chain(6, 1.0, 0.0, 1e-30, 0.05)
+    velocities = np.zeros((7, 3))
+    velocities[6, 0] = 1.0
+    sim = mote.Simulation(scene, mote.BackwardEuler())
+    sim.set_state(mote.State(0.0, sim.state().positions, velocities))
+    with pytest.raises(mote.ConvergenceError, match="smaller dt") as info:
+        sim.step(1.0 / 60.0)
+    assert info.value.step == 1 and sim.step_count == 0
+
+
 class Boom(Exception):
     pass
 

@@ -227,6 +227,18 @@ pub enum StepError {
         /// Final residual (the largest velocity error [m/s], see [`crate::NewtonOptions`]).
         residual: Real,
     },
+    /// The projected Newton matrix `M - h df/dv - h^2 df/dx`, positive definite by
+    /// construction, did not factorise in double precision: its condition, about
+    /// `h^2 k / (l m)` for the stiffest spring and lightest particle, is beyond `1e16`.
+    /// Heavier particles, softer springs or a smaller step make it solvable (an adaptive
+    /// implicit method takes a smaller step by itself).
+    #[error(
+        "step {step}: the Newton matrix is positive definite but does not factorise in double precision (its condition, about h^2 k / (l m), is beyond 1e16): use heavier particles, softer springs or a smaller dt"
+    )]
+    SingularNewtonMatrix {
+        /// The step that failed.
+        step: u64,
+    },
     /// The state does not fit the scene (particle count differs).
     #[error("state has {state_particles} particles but the scene has {scene_particles}")]
     StateMismatch {

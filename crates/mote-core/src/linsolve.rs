@@ -171,7 +171,10 @@ impl BlockMatrix {
 /// then on: a scene's conditioning is mostly its stiffnesses, masses and step, so its next
 /// matrices would fail likewise (on cloth-100 at k = 1e7, with every direction refined,
 /// trying each matrix in single precision again took 146 s per step against 62 s in double
-/// precision alone, `benches/README.md`).
+/// precision alone, `benches/README.md`). Before a matrix or a right-hand side is rounded to
+/// single precision it is scaled by powers of two, the matrix to a diagonal near 1
+/// ([`Cholesky::scale_matrix_to_single`]), so that single precision's range holds it whatever the
+/// scene's units.
 pub(crate) struct Cholesky {
     n: usize,
     col_ptr: Vec<usize>,
@@ -191,6 +194,9 @@ pub(crate) struct Cholesky {
     held: Precision,
     /// Whether factorisations are tried in single precision first.
     single: bool,
+    /// The powers of two that scale the matrix's rows and columns to a diagonal between 1
+    /// and 4 before its single-precision factorisation (see [`Cholesky::factorize`]).
+    scale: Vec<Real>,
     /// The refinement's right-hand side and residual, and the single-precision solve's
     /// vector.
     b: Vec<Real>,
@@ -317,6 +323,7 @@ impl Cholesky {
             factor: vec![0.0; entries],
             held: Precision::Double,
             single,
+            scale: vec![0.0; work],
             b: vec![0.0; work],
             r: vec![0.0; work],
             z32: vec![0.0; work],
@@ -348,10 +355,7 @@ impl Cholesky {
             }
         }
         if self.single {
-            for (v32, &v) in self.values32.iter_mut().zip(&self.values) {
-                *v32 = v as f32;
-            }
-            if self.factorize_single() {
+            if self.scale_matrix_to_single() && self.factorize_single() {
                 self.held = Precision::Single;
                 return Ok(());
             }
@@ -361,6 +365,66 @@ impl Cholesky {
             self.single = false;
         }
         self.factorize_double()
+    }
+
+    /// Sets `values32` to the matrix scaled symmetrically by powers of two, `S A S` with
+    /// `S = diag(scale)` bringing every diagonal entry to between 1 and 4. The factorisation
+    /// commutes with such a scaling bit for bit, so where `A`'s entries lie in single
+    /// precision's range this changes nothing; where they do not (masses of 1e-40 kg or 1e40
+    /// kg), it keeps them from underflowing to zero or overflowing to infinity. `false` where
+    /// single precision cannot hold the matrix: a diagonal entry not positive and finite
+    /// (then `A` is not positive definite), or a scaled entry beyond its range (then
+    /// `|a_ij| > sqrt(a_ii a_jj)` by more than 1e38, which no positive definite matrix has).
+    fn scale_matrix_to_single(&mut self) -> bool {
+        for (c, s) in self.scale.iter_mut().enumerate() {
+            let d = self.values[self.col_ptr[c]];
+            if !(d > 0.0 && d.is_finite()) {
+                return false;
+            }
+            *s = power_of_two(d.sqrt()).recip();
+        }
+        let mut finite = true;
+        for c in 0..self.n {
+            let range = self.col_ptr[c]..self.col_ptr[c + 1];
+            for k in range {
+                let v = (self.values[k] * self.scale[self.row_idx[k]] * self.scale[c]) as f32;
+                finite &= v.is_finite();
+                self.values32[k] = v;
+            }
+        }
+        finite
+    }
+
+    /// Sets `z32` to `S r` times a power of two that brings its largest component to between
+    /// 1 and 2, in single precision, and returns that power: single precision's range then
+    /// holds whatever the units of `r` (a right-hand side of 1e-47 N s would underflow to
+    /// zero). `None` where `r` is zero (the solution is zero).
+    fn scale_to_single(&mut self, r: &[Real]) -> Option<Real> {
+        let largest = r
+            .iter()
+            .zip(&self.scale)
+            .fold(0.0 as Real, |m, (r, s)| m.max((r * s).abs()));
+        if largest == 0.0 {
+            return None;
+        }
+        // (A non-finite `r` gives a non-finite solution, which the caller finds.)
+        let unit = if largest.is_finite() {
+            power_of_two(largest).recip()
+        } else {
+            1.0
+        };
+        for ((z, &r), &s) in self.z32.iter_mut().zip(r).zip(&self.scale) {
+            *z = (r * s * unit) as f32;
+        }
+        Some(unit)
+    }
+
+    /// The single-precision solution `z32` of `S A S z = unit S r` taken back to that of
+    /// `A x = r`: `x = S z / unit`, into `x`.
+    fn scale_from_single(&self, unit: Real, x: &mut [Real]) {
+        for ((x, &z), &s) in x.iter_mut().zip(&self.z32).zip(&self.scale) {
+            *x = Real::from(z) * s / unit;
+        }
     }
 
     /// Factorises `values32` into `factor32`; whether it was positive definite.
@@ -398,15 +462,13 @@ impl Cholesky {
                 let mem = MemStack::new(&mut self.mem);
                 solve_llt(&self.symbolic, &self.factor, rhs, mem);
             }
-            Precision::Single => {
-                for (z, &r) in self.z32.iter_mut().zip(rhs.iter()) {
-                    *z = r as f32;
+            Precision::Single => match self.scale_to_single(rhs) {
+                Some(unit) => {
+                    self.solve_single();
+                    self.scale_from_single(unit, rhs);
                 }
-                self.solve_single();
-                for (x, &z) in rhs.iter_mut().zip(&self.z32) {
-                    *x = Real::from(z);
-                }
-            }
+                None => rhs.fill(0.0),
+            },
         }
     }
 
@@ -446,15 +508,20 @@ impl Cholesky {
             for (r, &b) in self.r.iter_mut().zip(&self.b) {
                 *r = b - *r;
             }
-            for (z, &r) in self.z32.iter_mut().zip(&self.r) {
-                *z = r as f32;
-            }
+            let r = std::mem::take(&mut self.r);
+            let unit = self.scale_to_single(&r);
+            self.r = r;
+            let Some(unit) = unit else {
+                // The residual is zero: `x` solves the system exactly.
+                return Ok(());
+            };
             self.solve_single();
             let (mut size, mut correction, mut finite) = (0.0 as Real, 0.0 as Real, true);
-            for (x, &z) in rhs.iter_mut().zip(&self.z32) {
-                *x += Real::from(z);
+            for ((x, &z), &s) in rhs.iter_mut().zip(&self.z32).zip(&self.scale) {
+                let dx = Real::from(z) * s / unit;
+                *x += dx;
                 size = size.max(x.abs());
-                correction = correction.max(Real::from(z).abs());
+                correction = correction.max(dx.abs());
                 finite &= x.is_finite();
             }
             // (A value beyond single precision's range is no solution either.)
@@ -474,6 +541,12 @@ impl Cholesky {
         self.precondition_in_place(rhs);
         Ok(())
     }
+}
+
+/// The power of two `2^e` with `2^e <= x < 2^(e+1)`, for a positive finite `x`.
+fn power_of_two(x: Real) -> Real {
+    let e = x.log2().floor().clamp(-1000.0, 1000.0);
+    (2.0 as Real).powi(e as i32)
 }
 
 /// faer's numeric `LL^T` of the matrix whose lower triangle `values` has the pattern `(n,

@@ -534,6 +534,7 @@ pub fn measure_while(
                 let failed_at = match &e {
                     StepError::Diverged { step, .. }
                     | StepError::NewtonDidNotConverge { step, .. }
+                    | StepError::SingularNewtonMatrix { step }
                     | StepError::EnergyGrowth { step, .. }
                     | StepError::Force { step, .. } => Some(*step),
                     _ => None,

@@ -257,6 +257,7 @@ pub fn step(py: Python<'_>, e: StepError) -> PyErr {
                 ("residual", v(residual)),
             ],
         ),
+        StepError::SingularNewtonMatrix { step } => ("ConvergenceError", vec![("step", v(step))]),
         StepError::StateMismatch {
             scene_particles,
             state_particles,

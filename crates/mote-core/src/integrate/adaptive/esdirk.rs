@@ -238,7 +238,12 @@ impl Esdirk {
                 s.steps = 0;
                 *stats += s;
             }
-            Err(StepError::NewtonDidNotConverge { .. }) => return Ok(false),
+            // A smaller step makes both solvable: its Newton matrix is nearer the masses.
+            Err(
+                StepError::NewtonDidNotConverge { .. } | StepError::SingularNewtonMatrix { .. },
+            ) => {
+                return Ok(false);
+            }
             Err(e) => return Err(e),
         }
         let w = newton.velocity();

@@ -75,19 +75,27 @@ impl NewtonSolver {
             self.newton_step.copy_from_slice(&self.rhs);
             return Ok(());
         }
-        // Only an indefinite user-force Jacobian can get here.
-        Err(force_failure(
-            p.step,
-            (
-                self.indefinite_force(p, stats),
-                Box::new(ForceFault::IndefiniteJacobian),
-            ),
-        ))
+        // The projected matrix is positive definite but for the user forces' Jacobians: one
+        // of them, or the scene's own conditioning beyond double precision.
+        match self.indefinite_force(p, stats) {
+            Some(force) => Err(force_failure(
+                p.step,
+                (force, Box::new(ForceFault::IndefiniteJacobian)),
+            )),
+            None => Err(StepError::SingularNewtonMatrix { step: p.step }),
+        }
     }
 
     /// The user force whose Jacobian alone makes the projected matrix indefinite (the first
-    /// with a Jacobian if only their sum does).
-    fn indefinite_force(&mut self, p: &StepProblem<'_>, stats: &mut StepStats) -> usize {
+    /// with a Jacobian if only their sum does); `None` where the matrix without any user
+    /// force's Jacobian does not factorise either.
+    fn indefinite_force(&mut self, p: &StepProblem<'_>, stats: &mut StepStats) -> Option<usize> {
+        let (y, t) = (&self.y, &self.tension);
+        assemble(&mut self.blocks, p.scene, y, t, &[], p.h, true);
+        stats.jacobian_assemblies += 1;
+        if !self.solve_linear(true, Solve::Preconditioner, stats) {
+            return None;
+        }
         let mut first = None;
         for force in 0..self.jacobian_ranges.len() {
             let range = self.jacobian_ranges[force].clone();
@@ -99,10 +107,10 @@ impl NewtonSolver {
             assemble(&mut self.blocks, p.scene, y, t, jacobian, p.h, true);
             stats.jacobian_assemblies += 1;
             if !self.solve_linear(true, Solve::Preconditioner, stats) {
-                return force;
+                return Some(force);
             }
         }
-        first.unwrap_or(0)
+        Some(first.unwrap_or(0))
     }
 
     /// Assembles the projected matrix at the tensions the current lengths give, kept in

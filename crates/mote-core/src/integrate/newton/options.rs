@@ -38,7 +38,11 @@ pub enum LinearSolver {
     /// preconditioner (inside Newton–CG, the simplified iteration) the factor is applied
     /// once. Where single precision does not resolve a matrix (its refinement stalls, or a
     /// matrix positive definite by construction does not factorise), that matrix and every
-    /// later one are factorised in double precision.
+    /// later one are factorised in double precision. The matrix is scaled symmetrically by
+    /// powers of two to a diagonal near 1 before it is rounded to single precision, and each
+    /// right-hand side likewise, which changes no bit of the result where the values fit
+    /// single precision's range and keeps scenes in any units solvable where they do not
+    /// (masses of 1e-40 or 1e40 kg move as the same scene in kilograms).
     ///
     /// On cloth-100 (30,000 unknowns) a factorisation takes about two thirds of the time and
     /// a solve with the factor moves half the bytes: a linearised step
