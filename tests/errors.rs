@@ -7,7 +7,7 @@
 mod common;
 use common::Oscillator;
 #[cfg(feature = "implicit")]
-use mote::{BackwardEuler, NewtonOptions};
+use mote::{BackwardEuler, NewtonOptions, TrBdf2};
 use mote::{
     Coupling, Force, ForceError, ForwardEuler, Integrator, Particle, Quantity, Real, Scene,
     SceneError, Simulation, Spring, StepError, SymplecticEuler, Vec3, problems,
@@ -208,10 +208,20 @@ fn invalid_time_steps_are_refused() {
     let scene = Oscillator::UNIT.scene();
     let state = scene.initial_state();
     let mut out = state.clone();
-    for dt in [0.0, -0.1, Real::NAN, Real::INFINITY] {
+    // A subnormal step too: a stage of an implicit method, a fraction of it, would round to
+    // zero and divide (TR-BDF2 reported a divergence at dt = 5e-324).
+    for dt in [
+        0.0,
+        -0.1,
+        Real::NAN,
+        Real::INFINITY,
+        5e-324,
+        Real::MIN_POSITIVE / 2.0,
+    ] {
         for mut method in [
             Box::new(SymplecticEuler::new()) as Box<dyn Integrator>,
             Box::new(BackwardEuler::default()),
+            Box::new(TrBdf2::default()),
         ] {
             let error = method.step(&scene, &state, &mut out, dt).unwrap_err();
             assert!(
@@ -219,6 +229,23 @@ fn invalid_time_steps_are_refused() {
                 "{error}"
             );
         }
+    }
+}
+
+#[test]
+fn a_thread_count_of_zero_or_above_the_limit_is_refused_and_the_pool_kept() {
+    // A pool of 100,000 threads took minutes to start (and Ctrl-C could not stop it).
+    let mut sim = Simulation::new(problems::cloth(4, 1e3).unwrap(), SymplecticEuler::new());
+    sim.set_threads(Some(2)).unwrap();
+    for n in [0, Simulation::MAX_THREADS + 1, 100_000, usize::MAX] {
+        match sim.set_threads(Some(n)) {
+            Err(StepError::InvalidRun {
+                parameter: "threads",
+                value,
+            }) => assert_eq!(value, n as Real),
+            other => panic!("{n} threads: {other:?}"),
+        }
+        assert_eq!(sim.threads(), 2, "the pool set before is kept");
     }
 }
 

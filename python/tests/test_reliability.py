@@ -300,6 +300,9 @@ def test_one_and_two_threads_give_the_same_bits_and_pickle():
     np.testing.assert_array_equal(again.positions, two.positions)
     with pytest.raises(mote.InputError, match="threads"):
         mote.Simulation(problems.cloth(3, 1e3), threads=0)
+    # Above the limit (1024): a pool of 100,000 threads took minutes to start.
+    with pytest.raises(mote.InputError, match="threads"):
+        mote.Simulation(problems.cloth(3, 1e3), threads=100_000)
 
 
 def test_one_long_implicit_step_stops_on_ctrl_c_and_leaves_the_state():

@@ -197,8 +197,9 @@ pub enum ForceFault {
 /// A step could not be taken. The state given to the step is unchanged.
 #[derive(Debug, thiserror::Error)]
 pub enum StepError {
-    /// The step size is not a finite positive number.
-    #[error("dt: time step must be finite and > 0, got {dt}")]
+    /// The step size is not a finite positive number, or is below the smallest normal one
+    /// (`f64::MIN_POSITIVE`, 2.2e-308 s).
+    #[error("dt: time step must be finite and > 0 (at least 2.2e-308 s), got {dt}")]
     InvalidTimeStep {
         /// The step size given \[s\].
         dt: Real,
@@ -249,7 +250,7 @@ pub enum StepError {
     },
     /// An argument of [`crate::Simulation::run`] is invalid (a negative or non-finite
     /// duration, a recording interval of 0), or of [`crate::Simulation::set_threads`] (0
-    /// threads, or a pool the system refuses).
+    /// threads, more than [`crate::Simulation::MAX_THREADS`], or a pool the system refuses).
     #[error("{parameter}: invalid value {value}")]
     InvalidRun {
         /// The argument.

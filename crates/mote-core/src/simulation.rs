@@ -442,7 +442,9 @@ impl Simulation {
     /// Runs the steps on `threads` threads of their own (`None`: rayon's global pool, sized
     /// by `RAYON_NUM_THREADS` or the cores). The results are the same, bit for bit, for any
     /// number of threads; scenes of fewer than 20,000 particles step on one thread anyway, the
-    /// calling one.
+    /// calling one. At most [`Simulation::MAX_THREADS`]: more threads than cores only slow a
+    /// step, and a pool of a hundred thousand would take minutes to start.
+    /// [`StepError::InvalidRun`] for 0 or more, the pool left as it was.
     ///
     /// ```
     /// use mote_core::{Simulation, SymplecticEuler, problems};
@@ -459,10 +461,10 @@ impl Simulation {
     pub fn set_threads(&mut self, threads: Option<usize>) -> Result<(), StepError> {
         self.pool = match threads {
             None => None,
-            Some(0) => {
+            Some(n) if n == 0 || n > Self::MAX_THREADS => {
                 return Err(StepError::InvalidRun {
                     parameter: "threads",
-                    value: 0.0,
+                    value: n as Real,
                 });
             }
             Some(n) => Some(std::sync::Arc::new(
@@ -477,6 +479,9 @@ impl Simulation {
         };
         Ok(())
     }
+
+    /// The most threads [`Simulation::set_threads`] takes.
+    pub const MAX_THREADS: usize = 1024;
 
     /// The threads steps run on: the number set, or the global pool's.
     pub fn threads(&self) -> usize {

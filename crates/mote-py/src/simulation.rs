@@ -319,8 +319,9 @@ impl PySimulation {
     /// `stability`: what a step above the explicit integrator's stable step does, "warn"
     /// (a `mote.StabilityWarning`, once), "refuse" (`mote.StabilityError`) or "ignore".
     /// `energy_guard`: stop with `DivergenceError` when the energy grows by more than this
-    /// factor in one step. `threads`: the threads steps run on (default: `RAYON_NUM_THREADS`
-    /// or one per core); the results are the same, bit for bit, for any number.
+    /// factor in one step. `threads`: the threads steps run on, 1 to 1024 (default:
+    /// `RAYON_NUM_THREADS` or one per core); the results are the same, bit for bit, for any
+    /// number.
     #[new]
     #[pyo3(signature = (scene, integrator = None, *, stability = "warn", energy_guard = None, threads = None))]
     fn new(

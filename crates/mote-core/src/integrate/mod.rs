@@ -138,7 +138,9 @@ pub trait Integrator: Send + Sync + fmt::Debug {
 
 /// Checks the arguments of a step.
 pub(crate) fn check_step(scene: &Scene, state: &State, dt: Real) -> Result<(), StepError> {
-    if !(dt.is_finite() && dt > 0.0) {
+    // A subnormal step (below 2.2e-308 s) is refused too: a fraction of it (a stage of an
+    // implicit method, gamma dt) would round to zero.
+    if !(dt.is_normal() && dt > 0.0) {
         return Err(StepError::InvalidTimeStep { dt });
     }
     scene.check_state(state)
