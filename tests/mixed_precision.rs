@@ -174,3 +174,25 @@ fn a_newton_matrix_beyond_double_precision_is_reported_as_such() {
         assert_eq!(sim.state(), &state, "{solver:?}: the state is unchanged");
     }
 }
+
+#[test]
+fn a_run_resumed_from_its_state_steps_as_the_uninterrupted_one_bit_for_bit() {
+    // Cloth-12 at k = 1e9: single precision stalls on some of its matrices. The solver once
+    // kept double precision for good after a stall, so a run resumed from a saved state (a
+    // new solver, as unpickling makes) took single precision again where the uninterrupted
+    // one did not: 1e-10 to 2e-8 m apart after steps 6 to 8. Each Newton solve now starts in
+    // single precision, and a factor kept from an earlier step is used only where its
+    // precision owes nothing to the steps before.
+    let scene = problems::cloth(12, 1e9).unwrap();
+    let mut run = Simulation::new(scene.clone(), mixed(Default::default()));
+    for step in 1..=8 {
+        let mut resumed = Simulation::new(scene.clone(), mixed(Default::default()));
+        resumed.set_state(run.state().clone()).unwrap();
+        run.step(DT).unwrap();
+        resumed.step(DT).unwrap();
+        assert!(
+            run.state().positions() == resumed.state().positions(),
+            "step {step}: the resumed run differs"
+        );
+    }
+}

@@ -167,8 +167,9 @@ impl BlockMatrix {
 /// ([`Cholesky::precondition_in_place`]) is one solve with the factor. A matrix positive
 /// definite by construction that does not factorise in single precision is factorised in
 /// double; where a refinement stalls (a condition near `1 / f32::EPSILON`) the matrix is
-/// factorised again in double precision. Either way the solver keeps double precision from
-/// then on: a scene's conditioning is mostly its stiffnesses, masses and step, so its next
+/// factorised again in double precision. Either way the solver keeps double precision for
+/// the rest of the Newton solve ([`Cholesky::restart`] starts the next in single precision):
+/// a scene's conditioning is mostly its stiffnesses, masses and step, so its next
 /// matrices would fail likewise (on cloth-100 at k = 1e7, with every direction refined,
 /// trying each matrix in single precision again took 146 s per step against 62 s in double
 /// precision alone, `benches/README.md`). Before a matrix or a right-hand side is rounded to
@@ -194,6 +195,8 @@ pub(crate) struct Cholesky {
     held: Precision,
     /// Whether factorisations are tried in single precision first.
     single: bool,
+    /// Whether this is a mixed-precision solver (`single` at the start of each solve).
+    mixed: bool,
     /// The powers of two that scale the matrix's rows and columns to a diagonal between 1
     /// and 4 before its single-precision factorisation (see [`Cholesky::factorize`]).
     scale: Vec<Real>,
@@ -323,12 +326,24 @@ impl Cholesky {
             factor: vec![0.0; entries],
             held: Precision::Double,
             single,
+            mixed: single,
             scale: vec![0.0; work],
             b: vec![0.0; work],
             r: vec![0.0; work],
             z32: vec![0.0; work],
             mem: MemBuffer::new(req),
         })
+    }
+
+    /// Starts a new Newton solve: a mixed-precision solver tries single precision first
+    /// again, so that what a solve does depends on its own matrices alone, not on the ones
+    /// an earlier step stalled on, and a run resumed from a saved state steps as the
+    /// uninterrupted one, bit for bit. Returns whether the factor held must be made anew for
+    /// that: a double-precision factor of a mixed-precision solver may owe its precision to
+    /// an earlier matrix (a single-precision one never does).
+    pub fn restart(&mut self) -> bool {
+        self.single = self.mixed;
+        self.mixed && self.held == Precision::Double
     }
 
     /// Copies `m`'s blocks into the pattern and factorises. `Err` if `m` is not numerically

@@ -332,6 +332,16 @@ impl NewtonSolver {
         self.factored
     }
 
+    /// Starts a Newton solve's use of the sparse Cholesky ([`Cholesky::restart`]): forgets
+    /// a factor whose precision an earlier solve chose.
+    ///
+    /// [`Cholesky::restart`]: crate::linsolve::Cholesky::restart
+    pub(super) fn restart_factor(&mut self) {
+        if self.cholesky.as_mut().is_some_and(|c| c.restart()) {
+            self.forget_factor();
+        }
+    }
+
     /// Marks the factor as holding no matrix (while it is made anew, or where making it would
     /// fail).
     fn forget_factor(&mut self) {

@@ -262,6 +262,7 @@ impl NewtonSolver {
 
     /// Solves `M (w - v) = h f(x + h w, w)` at time `t` for `w` (then in [`Self::velocity`]).
     pub fn solve(&mut self, p: &StepProblem<'_>) -> Result<StepStats, StepError> {
+        self.restart_factor();
         let opts = self.options;
         self.w.copy_from_slice(p.v);
         let plain = opts.max_iterations.min(continuation::PLAIN_ITERATIONS);

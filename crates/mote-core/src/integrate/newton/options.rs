@@ -38,7 +38,11 @@ pub enum LinearSolver {
     /// preconditioner (inside Newton–CG, the simplified iteration) the factor is applied
     /// once. Where single precision does not resolve a matrix (its refinement stalls, or a
     /// matrix positive definite by construction does not factorise), that matrix and every
-    /// later one are factorised in double precision. The matrix is scaled symmetrically by
+    /// later one of the step are factorised in double precision; the next step starts in
+    /// single precision again, so that a run resumed from a saved state steps as the
+    /// uninterrupted one, bit for bit (about one factorisation more per step where single
+    /// precision stalls: cloth-32 at k = 1e7 and 1e9, 18.9 and 24.2 per step against 18.0
+    /// and 23.2). The matrix is scaled symmetrically by
     /// powers of two to a diagonal near 1 before it is rounded to single precision, and each
     /// right-hand side likewise, which changes no bit of the result where the values fit
     /// single precision's range and keeps scenes in any units solvable where they do not

@@ -121,6 +121,10 @@ impl NewtonSolver {
         if self.cholesky.is_none() {
             return Ok(None);
         }
+        // (An ESDIRK attempt's later stages go on with its first stage's factor.)
+        if factor != StartFactor::Held {
+            self.restart_factor();
+        }
         let mut stats = StepStats {
             steps: 1,
             ..Default::default()
