@@ -23,6 +23,7 @@ import math
 import os
 import signal
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Iterator, List, Optional, Union
@@ -388,34 +389,55 @@ def load_run(
     frame at a time."""
     out = Path(out)
     path = trajectory or _trajectory_path(out)
-    if path.suffix == ".h5":
-        import h5py
+    try:
+        if path.suffix == ".h5":
+            import h5py
 
-        with h5py.File(path, "r") as f:
-            run = {name: f[name][()] for name in names}
-            run["attrs"] = json.loads(f.attrs.get("run", "{}"))
-    else:
-        with np.load(path) as f:
-            run = {name: f[name] for name in names}
-            run["attrs"] = json.loads(str(f["attrs"]))
+            with h5py.File(path, "r") as f:
+                run = {name: f[name][()] for name in names}
+                run["attrs"] = json.loads(f.attrs.get("run", "{}"))
+        else:
+            with np.load(path) as f:
+                run = {name: f[name] for name in names}
+                run["attrs"] = json.loads(str(f["attrs"]))
+    except _UNREADABLE as e:
+        raise _unreadable(path, e) from e
     return run
+
+
+# What reading a damaged or foreign trajectory file raises: not a zip or HDF5 file (OSError,
+# zipfile's BadZipFile, a ValueError), an array missing (KeyError), run.json's copy not JSON.
+_UNREADABLE = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile)
+
+
+def _unreadable(path: Path, e: BaseException) -> "_errors.InputError":
+    """The error for a trajectory file that cannot be read as one, naming it."""
+    return _errors.InputError(f"{path}: not a readable run trajectory ({type(e).__name__}: {e})")
 
 
 def frames(out: Union[str, os.PathLike], every: int = 1) -> Iterator[Dict[str, Any]]:
     """The run's frames one at a time (``index``, ``time``, ``positions``, ``velocities``),
-    read from disk as they are needed."""
-    path = _trajectory_path(Path(out))
-    if path.suffix == ".h5":
-        import h5py
+    every ``every``-th from the first, read from disk as they are needed."""
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise _errors.InputError(f"every: must be a whole number >= 1, got {every!r}")
+    return _frames(_trajectory_path(Path(out)), every)
 
-        with h5py.File(path, "r") as f:
-            for k in range(0, len(f["times"]), every):
-                yield {"index": k, "time": float(f["times"][k]), "positions": f["positions"][k], "velocities": f["velocities"][k]}
-    else:
-        with np.load(path) as f:
-            times, x, v = f["times"], f["positions"], f["velocities"]
-            for k in range(0, len(times), every):
-                yield {"index": k, "time": float(times[k]), "positions": x[k], "velocities": v[k]}
+
+def _frames(path: Path, every: int) -> Iterator[Dict[str, Any]]:
+    try:
+        if path.suffix == ".h5":
+            import h5py
+
+            with h5py.File(path, "r") as f:
+                for k in range(0, len(f["times"]), every):
+                    yield {"index": k, "time": float(f["times"][k]), "positions": f["positions"][k], "velocities": f["velocities"][k]}
+        else:
+            with np.load(path) as f:
+                times, x, v = f["times"], f["positions"], f["velocities"]
+                for k in range(0, len(times), every):
+                    yield {"index": k, "time": float(times[k]), "positions": x[k], "velocities": v[k]}
+    except _UNREADABLE as e:
+        raise _unreadable(path, e) from e
 
 
 def _trajectory_path(out: Path) -> Path:

@@ -14,7 +14,7 @@ import pytest
 import mote
 from mote.__main__ import main
 from mote.problems import cloth
-from mote.runs import load_run, run_scene, run_simulation, scene_arrays
+from mote.runs import frames, load_run, run_scene, run_simulation, scene_arrays
 
 SCENES = Path(__file__).resolve().parents[2] / "examples" / "scenes"
 
@@ -177,6 +177,30 @@ def test_the_command_overrides_the_file(tmp_path):
     assert "Rk4" in load_run(result.out)["attrs"]["integrator"]
     with pytest.raises(mote.InputError, match="whole number of steps"):
         run_scene(path, tmp_path / "p", dt=3e-3, duration=0.1, progress=False)
+
+
+@pytest.mark.parametrize("fmt", ["npz", "hdf5"])
+def test_a_damaged_run_file_is_an_error_naming_it(tmp_path, fmt):
+    """A trajectory cut short, or not one at all, raises `InputError` naming the file (it was
+    numpy's or zipfile's own error, which named neither the file nor the run); `every` must
+    be a whole number >= 1 (0 raised range()'s error, -1 gave no frames and no error)."""
+    out = tmp_path / "run"
+    sim = mote.Simulation(cloth(4, 1e3), "symplectic_euler")
+    run_simulation(sim, out, duration=0.01, dt=1e-3, format=fmt, progress=False)
+    with pytest.raises(mote.InputError, match="every: must be a whole number >= 1"):
+        frames(out, every=0)
+    with pytest.raises(mote.InputError, match="every"):
+        frames(out, every=-1)
+    assert len(list(frames(out, every=2))) == 6
+    path = next(out.glob("trajectory.*"))
+    data = path.read_bytes()
+    for damaged in (data[: len(data) // 2], b"not a trajectory"):
+        path.write_bytes(damaged)
+        with pytest.raises(mote.InputError, match="not a readable run trajectory") as info:
+            load_run(out)
+        assert str(path) in str(info.value)
+        with pytest.raises(mote.InputError, match="not a readable run trajectory"):
+            list(frames(out))
 
 
 def test_a_run_stopped_by_ctrl_c_keeps_what_it_ran(tmp_path):
