@@ -17,7 +17,7 @@ import numpy as np
 
 from . import _errors
 from .runs import frames as run_frames
-from .runs import load_run
+from .runs import _check_count, load_run
 
 __all__ = ["render", "MAX_POINTS", "MAX_SPRINGS"]
 
@@ -197,6 +197,10 @@ def render(
     """Draws the run directory ``run``: ``frames.png`` (the recorded frames ``frames``, by
     default the first, middle and last) and ``animation.gif`` and/or ``animation.mp4``.
     Returns the paths written."""
+    _check_count("max_frames", max_frames)
+    _check_count("fps", fps)
+    if frames is not None and len(frames) == 0:
+        raise _errors.InputError("frames: no frame to draw (give None for the first, middle and last)")
     import matplotlib
 
     matplotlib.use("Agg")

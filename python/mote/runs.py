@@ -200,8 +200,7 @@ def run_simulation(
         dt = duration / 100
     if not (math.isfinite(dt) and dt > 0):
         raise _errors.InputError(f"dt: must be finite and > 0, got {dt!r}")
-    if not (isinstance(record_every, int) and record_every >= 1):
-        raise _errors.InputError(f"record_every: must be a whole number >= 1, got {record_every!r}")
+    _check_count("record_every", record_every)
     steps = _whole_steps(duration, dt)
     if format not in ("auto", "hdf5", "npz"):
         raise _errors.InputError(f"format: expected 'auto', 'hdf5' or 'npz', got {format!r}")
@@ -418,9 +417,14 @@ def _unreadable(path: Path, e: BaseException) -> "_errors.InputError":
 def frames(out: Union[str, os.PathLike], every: int = 1) -> Iterator[Dict[str, Any]]:
     """The run's frames one at a time (``index``, ``time``, ``positions``, ``velocities``),
     every ``every``-th from the first, read from disk as they are needed."""
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise _errors.InputError(f"every: must be a whole number >= 1, got {every!r}")
+    _check_count("every", every)
     return _frames(_trajectory_path(Path(out)), every)
+
+
+def _check_count(name: str, value: Any) -> None:
+    """Raises `InputError` unless ``value`` is a whole number >= 1 (not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise _errors.InputError(f"{name}: must be a whole number >= 1, got {value!r}")
 
 
 def _frames(path: Path, every: int) -> Iterator[Dict[str, Any]]:

@@ -18,7 +18,7 @@ import numpy as np
 from . import _errors
 from .render import _extent, _pose_at, _rotation  # noqa: F401  (shared pose helpers)
 from .runs import frames as run_frames
-from .runs import load_run
+from .runs import _check_count, load_run
 
 __all__ = ["write_html", "PARTICLE_COLOR"]
 
@@ -93,6 +93,7 @@ def _collider_meshes(colliders: List[Dict[str, Any]], lo: np.ndarray, hi: np.nda
 
 def write_html(run: Union[str, os.PathLike], max_frames: int = 100) -> Path:
     """Writes ``viewer.html`` into the run directory ``run`` and returns its path."""
+    _check_count("max_frames", max_frames)
     import plotly.graph_objects as go
 
     out = Path(run)

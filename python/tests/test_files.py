@@ -192,6 +192,17 @@ def test_a_damaged_run_file_is_an_error_naming_it(tmp_path, fmt):
     with pytest.raises(mote.InputError, match="every"):
         frames(out, every=-1)
     assert len(list(frames(out, every=2))) == 6
+    # The pictures' counts likewise (each divided by zero, or drew nothing, before).
+    from mote import render, viewer
+
+    with pytest.raises(mote.InputError, match="max_frames: must be a whole number >= 1"):
+        render.render(out, max_frames=0)
+    with pytest.raises(mote.InputError, match="fps"):
+        render.render(out, fps=0)
+    with pytest.raises(mote.InputError, match="frames: no frame to draw"):
+        render.render(out, frames=[])
+    with pytest.raises(mote.InputError, match="max_frames"):
+        viewer.write_html(out, max_frames=-1)
     path = next(out.glob("trajectory.*"))
     data = path.read_bytes()
     for damaged in (data[: len(data) // 2], b"not a trajectory"):
