@@ -77,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
         file = SceneFile.read(str(scene))
         result = run_scene(file, out, integrator=args.integrator, dt=args.dt, duration=args.duration,
                            record_every=args.record_every, format=args.format, progress=not args.no_progress)
-    except MoteError as e:
+    except (MoteError, OSError) as e:
+        # (OSError: an output directory or file that cannot be made or written.)
         print(f"mote run: {e}", file=sys.stderr)
         return 2
     print(f"{result.outcome}: t = {result.time:.6g} s after {result.steps} steps, {result.frames} frames, "
@@ -172,7 +173,7 @@ def main(argv: "Optional[List[str]]" = None) -> int:
             if args.ply:
                 print(f"  ply          {write_ply(args.run, args.every)}")
             return 0
-    except MoteError as err:
+    except (MoteError, OSError) as err:
         print(f"mote {args.command}: {err}", file=sys.stderr)
         return 2
     return 2

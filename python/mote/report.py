@@ -611,6 +611,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 print(p, {LABELS[i]: (None if o is None else round(o, 2)) for i, o in orders.items()})
         else:
             stability(args.out, args.quick, not args.no_progress, client)
+    except OSError as e:
+        # An output directory or file that cannot be made or written.
+        print(f"mote report: {e}", file=sys.stderr)
+        return 2
     finally:
         if client is not None:
             client.close()

@@ -129,6 +129,11 @@ def test_a_bad_file_names_its_line_and_key(tmp_path):
     assert err.value.path.endswith("missing.toml") and not hasattr(err.value, "line")
     # The command says so and fails.
     assert main(["run", str(tmp_path / "missing.toml"), "--no-progress"]) == 2
+    # So does an output directory it cannot make (a traceback before), for any command.
+    blocker = tmp_path / "a file"
+    blocker.write_text("")
+    assert main(["run", str(write(tmp_path, CHAIN)), "--out", str(blocker / "run"), "--no-progress"]) == 2
+    assert main(["report", "stability", "--out", str(blocker / "report"), "--no-progress"]) == 2
 
 
 def expected_frames(integrator, scene, dt, steps, every):
