@@ -410,30 +410,6 @@ impl Cholesky {
         finite
     }
 
-    /// Sets `z32` to `S r` times a power of two that brings its largest component to between
-    /// 1 and 2, in single precision, and returns that power: single precision's range then
-    /// holds whatever the units of `r` (a right-hand side of 1e-47 N s would underflow to
-    /// zero). `None` where `r` is zero (the solution is zero).
-    fn scale_to_single(&mut self, r: &[Real]) -> Option<Real> {
-        let largest = r
-            .iter()
-            .zip(&self.scale)
-            .fold(0.0 as Real, |m, (r, s)| m.max((r * s).abs()));
-        if largest == 0.0 {
-            return None;
-        }
-        // (A non-finite `r` gives a non-finite solution, which the caller finds.)
-        let unit = if largest.is_finite() {
-            power_of_two(largest).recip()
-        } else {
-            1.0
-        };
-        for ((z, &r), &s) in self.z32.iter_mut().zip(r).zip(&self.scale) {
-            *z = (r * s * unit) as f32;
-        }
-        Some(unit)
-    }
-
     /// The single-precision solution `z32` of `S A S z = unit S r` taken back to that of
     /// `A x = r`: `x = S z / unit`, into `x`.
     fn scale_from_single(&self, unit: Real, x: &mut [Real]) {
@@ -477,7 +453,7 @@ impl Cholesky {
                 let mem = MemStack::new(&mut self.mem);
                 solve_llt(&self.symbolic, &self.factor, rhs, mem);
             }
-            Precision::Single => match self.scale_to_single(rhs) {
+            Precision::Single => match scale_to_single(&self.scale, rhs, &mut self.z32) {
                 Some(unit) => {
                     self.solve_single();
                     self.scale_from_single(unit, rhs);
@@ -523,10 +499,7 @@ impl Cholesky {
             for (r, &b) in self.r.iter_mut().zip(&self.b) {
                 *r = b - *r;
             }
-            let r = std::mem::take(&mut self.r);
-            let unit = self.scale_to_single(&r);
-            self.r = r;
-            let Some(unit) = unit else {
+            let Some(unit) = scale_to_single(&self.scale, &self.r, &mut self.z32) else {
                 // The residual is zero: `x` solves the system exactly.
                 return Ok(());
             };
@@ -556,6 +529,30 @@ impl Cholesky {
         self.precondition_in_place(rhs);
         Ok(())
     }
+}
+
+/// Sets `z32` to `S r` (`S = diag(scale)`) times a power of two that brings its largest
+/// component to between 1 and 2, in single precision, and returns that power: single
+/// precision's range then holds whatever the units of `r` (a right-hand side of 1e-47 N s
+/// would underflow to zero). `None` where `r` is zero (the solution is zero).
+fn scale_to_single(scale: &[Real], r: &[Real], z32: &mut [f32]) -> Option<Real> {
+    let largest = r
+        .iter()
+        .zip(scale)
+        .fold(0.0 as Real, |m, (r, s)| m.max((r * s).abs()));
+    if largest == 0.0 {
+        return None;
+    }
+    // (A non-finite `r` gives a non-finite solution, which the caller finds.)
+    let unit = if largest.is_finite() {
+        power_of_two(largest).recip()
+    } else {
+        1.0
+    };
+    for ((z, &r), &s) in z32.iter_mut().zip(r).zip(scale) {
+        *z = (r * s * unit) as f32;
+    }
+    Some(unit)
 }
 
 /// The power of two `2^e` with `2^e <= x < 2^(e+1)`, for a positive finite `x`.
