@@ -7,7 +7,7 @@ mod common;
 
 use mote::{
     BackwardEuler, Collider, Force, ForceError, ForceFault, Integrator, Mat3, Particle, Real,
-    Scene, Shape, Simulation, StepError, Vec3, VelocityVerlet,
+    Scene, SceneError, Shape, Simulation, Spring, StepError, Vec3, VelocityVerlet,
 };
 
 /// A point particle at the exact centre of a sphere, moving: the projection out of the sphere
@@ -421,4 +421,68 @@ fn a_tiny_mass_falls_like_any_other() {
             "m = {mass:e}: v = {v:?}"
         );
     }
+}
+
+/// A scene too large to hold is an error, not an abort, and the scene asked to grow is
+/// unchanged: `cloth(2^40)` overflowed `n^2` and pushed springs until the machine ran out of
+/// memory (killed in 42 s here); a particle count past what a scene holds (32-bit endpoints)
+/// or past what memory can hold is refused before anything is built. The sizes are chosen so
+/// that the allocations asked for (hundreds of GB to TB) exceed any machine this runs on.
+#[test]
+fn scenes_too_large_to_hold_are_refused() {
+    use mote::problems::{cloth, hanging_block};
+    const MAX: usize = u32::MAX as usize;
+    assert!(matches!(
+        cloth(1 << 40, 1e3),
+        Err(SceneError::TooManyParticles {
+            count: usize::MAX,
+            max: MAX
+        })
+    ));
+    assert!(matches!(
+        cloth(70_000, 1e3),
+        Err(SceneError::TooManyParticles {
+            count: 4_900_000_000,
+            max: MAX
+        })
+    ));
+    assert!(matches!(
+        hanging_block(1 << 22, 1e3),
+        Err(SceneError::TooManyParticles {
+            count: usize::MAX,
+            max: MAX
+        })
+    ));
+    // 1600^3 = 4.1e9 particles fit 32 bits; their 3.7e10 springs (about 2 TB) do not fit memory.
+    match hanging_block(1600, 1e3) {
+        Err(SceneError::OutOfMemory {
+            what: "springs",
+            count,
+        }) => {
+            assert_eq!(count, 9 * 1600 * 1600 * 1600)
+        }
+        other => panic!("{other:?}"),
+    }
+    let mut scene = cloth(4, 1e3).unwrap();
+    let before = scene.clone();
+    let particle = Particle::new(Vec3::zeros());
+    // An endless iterator says so in its size hint.
+    assert!(matches!(
+        scene.add_particles(std::iter::repeat(particle)),
+        Err(SceneError::TooManyParticles { max: MAX, .. })
+    ));
+    // 4e9 particles of about 80 bytes each, 320 GB.
+    let many = 4_000_000_000;
+    assert!(matches!(
+        scene.add_particles(std::iter::repeat_n(particle, many)),
+        Err(SceneError::OutOfMemory { what: "particles", count }) if count == many
+    ));
+    let spring = Spring::new(0, 1, 1e3);
+    assert!(matches!(
+        scene.add_springs(std::iter::repeat_n(spring, many)),
+        Err(SceneError::OutOfMemory { what: "springs", count }) if count == many
+    ));
+    assert_eq!(scene.particle_count(), before.particle_count());
+    assert_eq!(scene.spring_count(), before.spring_count());
+    assert_eq!(scene.initial_state(), before.initial_state());
 }

@@ -56,6 +56,7 @@ from ._mote import (
     integrators,
 )
 from .sweeps import sweep
+from . import problems
 from .shapes import Capsule, Compound, ConvexHull, Cuboid, Cylinder, HalfSpace, HeightField, Shape, Sphere, TriMesh
 
 from . import _errors as _errors_module
@@ -85,6 +86,7 @@ __all__ = [
     "TrBdf2",
     "KenCarp4",
     "sweep",
+    "problems",
     "__version__",
     *_shapes_module.__all__,
     *_errors_module.__all__,

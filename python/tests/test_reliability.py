@@ -4,6 +4,8 @@ shapes parry cannot query are refused, never a panic, a hang or an abort."""
 import os
 import pickle
 import signal
+import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -326,3 +328,22 @@ def test_one_long_implicit_step_stops_on_ctrl_c_and_leaves_the_state():
     # The simulation goes on from there.
     sim.step(1e-4)
     assert sim.step_count == 1
+
+
+def test_scenes_too_large_to_hold_are_refused_not_aborted():
+    # cloth(2**40) overflowed n^2 and pushed springs until the kernel killed the process.
+    with pytest.raises(mote.SceneError) as info:
+        problems.cloth(2**40)
+    assert info.value.max == 2**32 - 1
+    # 1600^3 particles fit a scene's 32-bit numbers; their 3.7e10 springs (about 2 TB) do not
+    # fit memory.
+    with pytest.raises(MemoryError) as info:
+        problems.hanging_block(1600, 1e3)
+    assert (info.value.what, info.value.count) == ("springs", 9 * 1600**3)
+
+
+def test_problems_come_with_the_package():
+    # `import mote` is enough for `mote.problems`, as the README writes it.
+    code = "import mote; print(mote.problems.cloth(3).particle_count)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "9", out.stderr

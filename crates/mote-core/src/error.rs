@@ -79,6 +79,15 @@ pub enum SceneError {
         /// The most it can hold.
         max: usize,
     },
+    /// The memory for the particles or springs asked for cannot be had (an allocation that
+    /// fails is this error, not an abort; the scene is unchanged).
+    #[error("{what}: {count} of them need more memory than can be had")]
+    OutOfMemory {
+        /// What was being added: `"particles"` or `"springs"`.
+        what: &'static str,
+        /// How many (at least, for an iterator that had not ended).
+        count: usize,
+    },
     /// A spring joins a particle to itself.
     #[error("springs[{spring}]: joins particle {particle} to itself")]
     SpringToItself {

@@ -3,6 +3,7 @@
 #[cfg(feature = "collision")]
 use crate::collision::{Collider, Material, Shape};
 use crate::error::SceneError;
+use crate::forces::spring::MAX_PARTICLES;
 use crate::math::{Real, Vec3};
 use crate::scene::{Particle, Scene, Spring};
 
@@ -76,11 +77,12 @@ fn cloth_grid(n: usize, stiffness: Real, damping: Real, pinned: bool) -> Result<
             value: n as Real,
         });
     }
+    let (count, mut springs) = room(n.checked_mul(n), 6)?;
     let mut scene = Scene::new();
     scene.set_gravity(GRAVITY)?;
     let h = 1.0 / (n - 1) as Real;
-    let m = 1.0 / (n * n) as Real;
-    scene.add_particles((0..n * n).map(|p| {
+    let m = 1.0 / count as Real;
+    scene.add_particles((0..count).map(|p| {
         let (i, j) = (p / n, p % n);
         let particle = Particle::new(Vec3::new(i as Real * h, 1.0, j as Real * h)).with_mass(m);
         if pinned && j == 0 && (i == 0 || i == n - 1) {
@@ -90,7 +92,6 @@ fn cloth_grid(n: usize, stiffness: Real, damping: Real, pinned: bool) -> Result<
         }
     }))?;
     let id = |i: usize, j: usize| i * n + j;
-    let mut springs = Vec::with_capacity(6 * n * n);
     for i in 0..n {
         for j in 0..n {
             let mut link = |a: usize, b: usize| {
@@ -119,6 +120,27 @@ fn cloth_grid(n: usize, stiffness: Real, damping: Real, pinned: bool) -> Result<
     springs.sort_by_key(|s| (s.a, s.b));
     scene.add_springs(springs)?;
     Ok(scene)
+}
+
+/// Room for a ready-made scene of `count` particles (none where the count overflowed) with
+/// up to `springs_each` springs per particle: the count, and an empty list of springs with
+/// that room. More particles than a scene holds, or than memory can hold, is an error, not
+/// an abort (`cloth(1 << 40)`).
+fn room(count: Option<usize>, springs_each: usize) -> Result<(usize, Vec<Spring>), SceneError> {
+    let count = count
+        .filter(|&c| c <= MAX_PARTICLES)
+        .ok_or(SceneError::TooManyParticles {
+            count: count.unwrap_or(usize::MAX),
+            max: MAX_PARTICLES,
+        })?;
+    let springs = count.saturating_mul(springs_each);
+    let mut list = Vec::new();
+    list.try_reserve_exact(springs)
+        .map_err(|_| SceneError::OutOfMemory {
+            what: "springs",
+            count: springs,
+        })?;
+    Ok((count, list))
 }
 
 /// Side of the block of [`hanging_block`] \[m\].
@@ -158,22 +180,18 @@ pub fn hanging_block(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
             value: n as Real,
         });
     }
+    let (count, mut springs) = room(n.checked_mul(n).and_then(|c| c.checked_mul(n)), 9)?;
     let s = BLOCK_SIDE / (n - 1) as Real;
-    let mass = BLOCK_DENSITY * BLOCK_SIDE.powi(3) / (n * n * n) as Real;
+    let mass = BLOCK_DENSITY * BLOCK_SIDE.powi(3) / count as Real;
     let id = |i: usize, j: usize, l: usize| (i * n + j) * n + l;
     let mut scene = Scene::new();
     scene.set_gravity(GRAVITY)?;
-    let mut particles = Vec::with_capacity(n * n * n);
-    for i in 0..n {
-        for j in 0..n {
-            for l in 0..n {
-                let at = Vec3::new(i as Real * s, 1.0 + j as Real * s, l as Real * s);
-                let p = Particle::new(at).with_mass(mass);
-                particles.push(if j == n - 1 { p.pinned() } else { p });
-            }
-        }
-    }
-    scene.add_particles(particles)?;
+    scene.add_particles((0..count).map(|p| {
+        let (i, j, l) = (p / (n * n), p / n % n, p % n);
+        let at = Vec3::new(i as Real * s, 1.0 + j as Real * s, l as Real * s);
+        let p = Particle::new(at).with_mass(mass);
+        if j == n - 1 { p.pinned() } else { p }
+    }))?;
     // Forward neighbours: the three edges, and both diagonals of the three faces.
     const STEPS: [(isize, isize, isize); 9] = [
         (1, 0, 0),
@@ -187,7 +205,6 @@ pub fn hanging_block(n: usize, stiffness: Real) -> Result<Scene, SceneError> {
         (0, 1, -1),
     ];
     let inside = |c: usize, d: isize| c.checked_add_signed(d).filter(|&c| c < n);
-    let mut springs = Vec::with_capacity(9 * n * n * n);
     for i in 0..n {
         for j in 0..n {
             for l in 0..n {
@@ -225,6 +242,7 @@ pub fn chain(
     mass: Real,
     spacing: Real,
 ) -> Result<Scene, SceneError> {
+    room(n.checked_add(1), 0)?;
     let mut scene = Scene::new();
     scene.set_gravity(GRAVITY)?;
     scene.add_particle(Particle::new(Vec3::zeros()).pinned())?;

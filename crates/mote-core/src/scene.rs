@@ -145,6 +145,15 @@ pub(crate) struct Layout {
 /// In [`Scene`]'s stored spring indices: the spring's endpoints were swapped when ordered.
 const SWAPPED: u32 = 1 << 31;
 
+/// Room for one more item in `list`, doubling its capacity when it is full, or the
+/// allocation's failure (a huge scene is an error, not an abort).
+fn grow<T>(list: &mut Vec<T>) -> Result<(), std::collections::TryReserveError> {
+    if list.len() == list.capacity() {
+        list.try_reserve(list.len().max(8))?;
+    }
+    Ok(())
+}
+
 /// The static description of a particle system.
 ///
 /// ```
@@ -250,14 +259,30 @@ impl Scene {
         particles: impl IntoIterator<Item = Particle>,
     ) -> Result<std::ops::Range<usize>, SceneError> {
         let start = self.x0.len();
-        let particles: Vec<Particle> = particles.into_iter().collect();
-        let count = start + particles.len();
-        if count > MAX_PARTICLES {
-            return Err(SceneError::TooManyParticles {
-                count,
-                max: MAX_PARTICLES,
-            });
+        let too_many = |count| SceneError::TooManyParticles {
+            count,
+            max: MAX_PARTICLES,
+        };
+        let out_of_memory = |count| SceneError::OutOfMemory {
+            what: "particles",
+            count,
+        };
+        let particles = particles.into_iter();
+        let hinted = particles.size_hint().0;
+        if hinted > MAX_PARTICLES - start {
+            return Err(too_many(start.saturating_add(hinted)));
         }
+        let mut list: Vec<Particle> = Vec::new();
+        list.try_reserve_exact(hinted)
+            .map_err(|_| out_of_memory(hinted))?;
+        for p in particles {
+            if start + list.len() == MAX_PARTICLES {
+                return Err(too_many(MAX_PARTICLES + 1));
+            }
+            grow(&mut list).map_err(|_| out_of_memory(list.len() + 1))?;
+            list.push(p);
+        }
+        let particles = list;
         for (offset, p) in particles.iter().enumerate() {
             let particle = start + offset;
             // The inverse mass must be finite too: below ~1e-308 kg it is not.
@@ -284,14 +309,25 @@ impl Scene {
         // Radii are kept per particle from the first one that has its own (the list stays
         // empty until then; it may still be empty when the first particles bring theirs).
         let radii = !self.own_radius.is_empty() || particles.iter().any(|p| p.radius.is_some());
-        if radii {
-            self.own_radius.resize(start, None);
-        }
         let (x0, v0) = (Arc::make_mut(&mut self.x0), Arc::make_mut(&mut self.v0));
         let (mass, inv_mass) = (
             Arc::make_mut(&mut self.mass),
             Arc::make_mut(&mut self.inv_mass),
         );
+        let more = particles.len();
+        // Only the capacities change before every allocation has succeeded.
+        let radius_room = start + more - self.own_radius.len();
+        let fits = x0.try_reserve(more).is_ok()
+            && v0.try_reserve(more).is_ok()
+            && mass.try_reserve(more).is_ok()
+            && inv_mass.try_reserve(more).is_ok()
+            && (!radii || self.own_radius.try_reserve(radius_room).is_ok());
+        if !fits {
+            return Err(out_of_memory(more));
+        }
+        if radii {
+            self.own_radius.resize(start, None);
+        }
         for p in &particles {
             x0.push(p.position);
             v0.push(p.velocity);
@@ -328,9 +364,19 @@ impl Scene {
     ) -> Result<std::ops::Range<usize>, SceneError> {
         let start = self.links.len();
         let n = self.x0.len();
+        let out_of_memory = |count| SceneError::OutOfMemory {
+            what: "springs",
+            count,
+        };
+        let springs = springs.into_iter();
+        let hinted = springs.size_hint().0;
         let mut links = Vec::new();
-        for (offset, s) in springs.into_iter().enumerate() {
+        links
+            .try_reserve_exact(hinted)
+            .map_err(|_| out_of_memory(hinted))?;
+        for (offset, s) in springs.enumerate() {
             let spring = start + offset;
+            grow(&mut links).map_err(|_| out_of_memory(offset + 1))?;
             for particle in [s.a, s.b] {
                 if particle >= n {
                     return Err(SceneError::SpringEndpointOutOfRange {
@@ -369,6 +415,12 @@ impl Scene {
                 });
             }
             links.push(Link::new(s.a, s.b, s.stiffness, l, s.damping));
+        }
+        let more = links.len();
+        let fits = (self.spring_ids.is_empty() || self.spring_ids.try_reserve(more).is_ok())
+            && Arc::make_mut(&mut self.links).try_reserve(more).is_ok();
+        if !fits {
+            return Err(out_of_memory(more));
         }
         if !self.spring_ids.is_empty() {
             self.spring_ids

@@ -117,6 +117,12 @@ pub fn scene(py: Python<'_>, e: SceneError) -> PyErr {
         SceneError::TooManyParticles { count, max } => {
             vec![("count", v(count)), ("max", v(max))]
         }
+        SceneError::OutOfMemory { what, count } => {
+            let error = PyMemoryError::new_err(message);
+            let _ = error.value(py).setattr("what", *what);
+            let _ = error.value(py).setattr("count", *count);
+            return error;
+        }
         SceneError::SpringToItself { spring, particle } => {
             vec![("spring", v(spring)), ("particle", v(particle))]
         }
