@@ -127,8 +127,18 @@ def _energy(sim: Simulation) -> np.ndarray:
     return np.array([e.kinetic, e.gravitational, e.spring, e.total()])
 
 
+#: The most steps a run takes: 2^53, the largest count every step of which a float time can
+#: tell apart (Rust's ``StepError::TooManySteps``).
+MAX_STEPS = 2.0**53
+
+
 def _whole_steps(duration: float, dt: float) -> int:
-    steps = round(duration / dt)
+    ratio = duration / dt
+    if not ratio <= MAX_STEPS:
+        raise _errors.InputError(
+            f"duration {duration} s at dt = {dt} s is {ratio:.6g} steps, more than a run can count (2^53)"
+        )
+    steps = round(ratio)
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
         raise _errors.InputError(
             f"duration {duration} s is not a whole number of steps of dt = {dt} s ({duration / dt:.6g})"

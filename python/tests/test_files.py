@@ -134,6 +134,11 @@ def test_a_bad_file_names_its_line_and_key(tmp_path):
     blocker.write_text("")
     assert main(["run", str(write(tmp_path, CHAIN)), "--out", str(blocker / "run"), "--no-progress"]) == 2
     assert main(["report", "stability", "--out", str(blocker / "report"), "--no-progress"]) == 2
+    # And a run longer than a run can count (an OverflowError's traceback before; the demo's
+    # --seconds 1e300 ran for ever).
+    long = ["--duration", "1e300", "--dt", "1e-300", "--out", str(tmp_path / "long"), "--no-progress"]
+    assert main(["run", str(write(tmp_path, CHAIN)), *long]) == 2
+    assert main(["demo", "--seconds", "1e300", "--out", str(tmp_path / "demo")]) == 2
 
 
 def expected_frames(integrator, scene, dt, steps, every):
