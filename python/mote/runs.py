@@ -270,7 +270,8 @@ def run_simulation(
                 writer.append(sim.time, sim.positions, sim.velocities, _energy(sim))
                 frames += 1
             outcome, message = "interrupted", f"stopped by Ctrl-C after {done} of {steps} steps"
-        except _errors.MoteError as e:
+        except (_errors.MoteError, MemoryError) as e:
+            # (MemoryError: a step whose Newton matrix's factor cannot be had.)
             outcome, message = type(e).__name__, str(e)
         finally:
             if bar is not None:

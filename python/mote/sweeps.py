@@ -32,6 +32,7 @@ OUTCOMES = {
     "StepSizeError": "step_size",
     "ForceError": "force_error",
     "StabilityError": "unstable_step",
+    "MemoryError": "out_of_memory",
 }
 
 
@@ -101,7 +102,7 @@ def _run_point(task: "tuple[Callable[..., Any], Dict[str, Any], float, Optional[
         row.update(stats.as_dict())
     except _errors.InputError:
         raise
-    except _errors.MoteError as e:
+    except (_errors.MoteError, MemoryError) as e:
         row.update(outcome=OUTCOMES.get(type(e).__name__, "error"), failed_step=getattr(e, "step", None), message=str(e))
     row["time"] = sim.time
     row["wall"] = time.perf_counter() - started
@@ -126,7 +127,7 @@ def sweep(
     """Runs ``make(**point)`` (a :class:`Simulation`) for ``duration`` [s] at each point of
     ``grid`` and returns a pandas DataFrame, one row per point in grid order: the
     parameters, the ``outcome`` (``finished``, ``diverged``, ``newton_failure``,
-    ``step_size``, ``force_error``, ``unstable_step`` or ``error``) with ``failed_step`` and
+    ``step_size``, ``force_error``, ``unstable_step``, ``out_of_memory`` or ``error``) with ``failed_step`` and
     ``message``, the simulated ``time`` reached and the ``wall`` time [s], the
     :class:`StepStats` totals of a finished run, and the columns ``observe(sim)`` returns.
 

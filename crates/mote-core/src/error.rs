@@ -325,6 +325,17 @@ pub enum StepError {
         /// Steps completed before it stopped.
         steps: u64,
     },
+    /// The sparse Cholesky factor of the Newton matrix does not fit in memory (its
+    /// allocation failed when the integrator was prepared for the scene).
+    #[error(
+        "step {step}: the Newton matrix's Cholesky factor needs {bytes} bytes, more than can be had: solve with LinearSolver::ConjugateGradient, or simulate a smaller scene"
+    )]
+    FactorOutOfMemory {
+        /// The step that could not be taken (1-based).
+        step: u64,
+        /// Bytes the factor and its workspace need.
+        bytes: u128,
+    },
     /// A run's frames do not fit in memory.
     #[error(
         "the run's frames need {bytes} bytes, more than can be had: record fewer frames (record_every) or a shorter run"

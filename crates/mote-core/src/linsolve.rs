@@ -250,6 +250,24 @@ pub(crate) const MAX_FILL: usize = 64;
 /// Factors below this many entries (80 MB) are made whatever their fill.
 pub(crate) const FILL_FLOOR: usize = 10_000_000;
 
+/// Why a [`Cholesky`] was not made for a pattern.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum NoFactor {
+    /// The factor would have `entries`, more than [`MAX_FILL`] times the matrix's (and more
+    /// than [`FILL_FLOOR`]): conjugate gradients serve better.
+    DenseFill { entries: usize },
+    /// The factor and its workspace need `bytes`, more than can be had.
+    OutOfMemory { bytes: u128 },
+}
+
+/// `len` zeros, or the allocation's failure.
+fn zeros<T: Clone + Default>(len: usize) -> Result<Vec<T>, std::collections::TryReserveError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len)?;
+    v.resize(len, T::default());
+    Ok(v)
+}
+
 /// faer takes the supernodal factorisation over the simplicial one where its flops per entry
 /// of the factor exceed 40 times this (its `SupernodalThreshold::AUTO` is 1). A matrix of
 /// 3x3 blocks has supernodes at least 3 wide, so the supernodal kernels pay off sooner. On
@@ -261,11 +279,11 @@ pub(crate) const FILL_FLOOR: usize = 10_000_000;
 const SUPERNODAL_THRESHOLD: SupernodalThreshold = SupernodalThreshold(5.0 / 40.0);
 
 impl Cholesky {
-    /// The pattern and symbolic factorisation for `m`'s block structure, or the number of
-    /// entries the factor would have if that is more than [`MAX_FILL`] times the matrix's
-    /// (and more than [`FILL_FLOOR`]). `single` asks for factorisations in single
-    /// precision where they serve (the mixed precision above).
-    pub fn new(m: &BlockMatrix, single: bool) -> Result<Self, usize> {
+    /// The pattern and symbolic factorisation for `m`'s block structure, with the buffers of
+    /// its factorisations; [`NoFactor`] where the factor's fill is dense or its buffers cannot
+    /// be had. `single` asks for factorisations in single precision where they serve (the
+    /// mixed precision above).
+    pub fn new(m: &BlockMatrix, single: bool) -> Result<Self, NoFactor> {
         let nb = m.block_count();
         let n = 3 * nb;
         // Off-diagonal blocks of each block column, sorted by block row.
@@ -300,7 +318,7 @@ impl Cholesky {
                 .expect("symbolic Cholesky of a valid pattern");
         let entries = symbolic.len_val();
         if entries > FILL_FLOOR && entries > MAX_FILL * row_idx.len() {
-            return Err(entries);
+            return Err(NoFactor::DenseFill { entries });
         }
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<Real>(Par::Seq, Default::default()),
@@ -314,24 +332,27 @@ impl Cholesky {
         } else {
             (0, 0, 0)
         };
+        // A factor too large for the machine is an error of the step, not an abort here.
+        let bytes = (entries as u128) * (8 + 4 * u128::from(single)) + req.size_bytes() as u128;
+        let out_of_memory = |_| NoFactor::OutOfMemory { bytes };
         Ok(Cholesky {
             n,
-            values: vec![0.0; row_idx.len()],
-            values32: vec![0.0; values32],
+            values: zeros(row_idx.len()).map_err(out_of_memory)?,
+            values32: zeros(values32).map_err(out_of_memory)?,
             col_ptr,
             row_idx,
             off_rank,
             symbolic,
-            factor32: vec![0.0; factor32],
-            factor: vec![0.0; entries],
+            factor32: zeros(factor32).map_err(out_of_memory)?,
+            factor: zeros(entries).map_err(out_of_memory)?,
             held: Precision::Double,
             single,
             mixed: single,
-            scale: vec![0.0; work],
-            b: vec![0.0; work],
-            r: vec![0.0; work],
-            z32: vec![0.0; work],
-            mem: MemBuffer::new(req),
+            scale: zeros(work).map_err(out_of_memory)?,
+            b: zeros(work).map_err(out_of_memory)?,
+            r: zeros(work).map_err(out_of_memory)?,
+            z32: zeros(work).map_err(out_of_memory)?,
+            mem: MemBuffer::try_new(req).map_err(|_| NoFactor::OutOfMemory { bytes })?,
         })
     }
 
@@ -793,6 +814,14 @@ impl ConjugateGradient {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A factor's buffers that cannot be had are an error, not an abort: 2^45 numbers are
+    /// 256 TB, past any machine's address space (47 bits).
+    #[test]
+    fn buffers_beyond_memory_are_an_error() {
+        assert!(zeros::<Real>(1 << 45).is_err());
+        assert_eq!(zeros::<f32>(3), Ok(vec![0.0; 3]));
+    }
 
     /// Two free particles joined by one spring, with diagonal blocks `a` and `b` and the
     /// off-diagonal block `-c I`.

@@ -296,6 +296,13 @@ pub fn step(py: Python<'_>, e: StepError) -> PyErr {
             vec![("step", v(step)), ("time", v(time)), ("size", v(size))],
         ),
         StepError::Interrupted { .. } => return PyKeyboardInterrupt::new_err(message),
+        StepError::FactorOutOfMemory { step, bytes } => {
+            let bytes = u64::try_from(*bytes).unwrap_or(u64::MAX);
+            let error = PyMemoryError::new_err(message);
+            let _ = error.value(py).setattr("bytes", bytes);
+            let _ = error.value(py).setattr("step", *step);
+            return error;
+        }
         StepError::OutOfMemory { bytes } => {
             let bytes = u64::try_from(*bytes).unwrap_or(u64::MAX);
             let error = PyMemoryError::new_err(message);

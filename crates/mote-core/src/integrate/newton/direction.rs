@@ -215,6 +215,7 @@ impl NewtonSolver {
         ev: &mut [Vec3],
         stats: &mut StepStats,
     ) -> Result<bool, StepError> {
+        self.check_solver(p)?;
         if p.scene.force_count() > 0 {
             self.user_jacobian(p)?;
         }

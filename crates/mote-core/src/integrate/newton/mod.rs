@@ -69,7 +69,7 @@ pub(crate) use simplified::{CorrectionNorm, Simplified, StartFactor};
 use crate::error::StepError;
 use crate::forces::jacobian::Differences;
 use crate::forces::{Coupling, JacobianBlock};
-use crate::linsolve::{BlockMatrix, Cholesky, ConjugateGradient};
+use crate::linsolve::{BlockMatrix, Cholesky, ConjugateGradient, NoFactor};
 use crate::math::{Real, Vec3};
 use crate::scene::{Layout, Scene};
 use crate::stats::StepStats;
@@ -102,6 +102,9 @@ pub(crate) struct NewtonSolver {
     blocks: BlockMatrix,
     cholesky: Option<Cholesky>,
     cg: Option<ConjugateGradient>,
+    /// The bytes the sparse Cholesky's factor needs, where they could not be had: then
+    /// there is no solver, and every solve is refused.
+    factor_out_of_memory: Option<u128>,
     has_dampers: bool,
     /// Whether the last correction came from the projected matrix.
     projected: bool,
@@ -177,13 +180,22 @@ impl NewtonSolver {
         );
         let n = scene.particle_count();
         let direct = !blocks.is_block_diagonal();
+        let mut factor_out_of_memory = None;
         let (cholesky, cg) = match options.linear_solver {
             _ if !direct => (None, None),
-            // A dense fill makes conjugate gradients the better tool (see `linsolve::MAX_FILL`).
             solver @ (LinearSolver::Cholesky | LinearSolver::MixedPrecisionCholesky) => {
                 match Cholesky::new(&blocks, solver == LinearSolver::MixedPrecisionCholesky) {
                     Ok(cholesky) => (Some(cholesky), None),
-                    Err(_) => (None, Some(ConjugateGradient::new(&blocks))),
+                    // A dense fill makes conjugate gradients the better tool (see
+                    // `linsolve::MAX_FILL`).
+                    Err(NoFactor::DenseFill { .. }) => {
+                        (None, Some(ConjugateGradient::new(&blocks)))
+                    }
+                    // Each step says so ([`StepError::FactorOutOfMemory`]).
+                    Err(NoFactor::OutOfMemory { bytes }) => {
+                        factor_out_of_memory = Some(bytes);
+                        (None, None)
+                    }
                 }
             }
             LinearSolver::ConjugateGradient { .. } => (None, Some(ConjugateGradient::new(&blocks))),
@@ -208,6 +220,7 @@ impl NewtonSolver {
             blocks,
             cholesky,
             cg,
+            factor_out_of_memory,
             has_dampers,
             projected: false,
             factored: false,
@@ -260,8 +273,21 @@ impl NewtonSolver {
         &self.w
     }
 
+    /// [`StepError::FactorOutOfMemory`] where the linear solver could not be made: every
+    /// entry point that solves starts with it.
+    pub(crate) fn check_solver(&self, p: &StepProblem<'_>) -> Result<(), StepError> {
+        match self.factor_out_of_memory {
+            Some(bytes) => Err(StepError::FactorOutOfMemory {
+                step: p.step,
+                bytes,
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// Solves `M (w - v) = h f(x + h w, w)` at time `t` for `w` (then in [`Self::velocity`]).
     pub fn solve(&mut self, p: &StepProblem<'_>) -> Result<StepStats, StepError> {
+        self.check_solver(p)?;
         self.restart_factor();
         let opts = self.options;
         self.w.copy_from_slice(p.v);
@@ -346,5 +372,40 @@ impl NewtonSolver {
         stats.residual = self.residual_norm(p);
         stats.converged = converged;
         Ok(stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A solver whose factor could not be had refuses each step, by every entry point,
+    /// naming the step and the bytes (a cloth of 2.25e6 particles needs 35 GB of factor in
+    /// double precision; the allocation aborted the process when the solver was made).
+    #[test]
+    fn a_factor_out_of_memory_refuses_each_step() {
+        let scene = crate::problems::chain(3, 1e3, 0.1, 0.1, 0.1).unwrap();
+        let mut solver = NewtonSolver::new(&scene, NewtonOptions::default());
+        (solver.cholesky, solver.factor_out_of_memory) = (None, Some(35 << 30));
+        let state = scene.initial_state();
+        let (x, v) = (state.positions(), state.velocities());
+        let h = 1.0 / 60.0;
+        let p = StepProblem {
+            scene: &scene,
+            x,
+            v,
+            h,
+            t: h,
+            dt: h,
+            step: 7,
+        };
+        let refused = |e: StepError| matches!(e, StepError::FactorOutOfMemory { step: 7, bytes } if bytes == 35 << 30);
+        assert!(refused(solver.solve(&p).unwrap_err()));
+        let norm = CorrectionNorm::Position;
+        let simplified = solver.solve_simplified(&p, v, StartFactor::AtPositions, &norm);
+        assert!(refused(simplified.unwrap_err()));
+        let (mut ex, mut ev) = (vec![Vec3::zeros(); 4], vec![Vec3::zeros(); 4]);
+        let filtered = solver.filter_error(&p, &mut ex, &mut ev, &mut StepStats::default());
+        assert!(refused(filtered.unwrap_err()));
     }
 }

@@ -28,7 +28,9 @@ pub enum LinearSolver {
     /// the symbolic factorisation shows a dense fill (more than 64 times the matrix's entries
     /// and more than 1e7: coincident particles joined by random springs), conjugate
     /// gradients (relative tolerance 1e-8, at most 1000 iterations) solve instead, and
-    /// [`crate::StepStats::factorizations`] stays 0.
+    /// [`crate::StepStats::factorizations`] stays 0. Where the factor does not fit in memory
+    /// (a cloth of 2.25e6 particles needs 35 GB), each step is refused with
+    /// [`crate::StepError::FactorOutOfMemory`].
     #[default]
     Cholesky,
     /// [`LinearSolver::Cholesky`] with the factorisation made in single precision. A solve

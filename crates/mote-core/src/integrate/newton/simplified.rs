@@ -118,6 +118,7 @@ impl NewtonSolver {
         factor: StartFactor,
         norm: &CorrectionNorm,
     ) -> Result<Option<Simplified>, StepError> {
+        self.check_solver(p)?;
         if self.cholesky.is_none() {
             return Ok(None);
         }
