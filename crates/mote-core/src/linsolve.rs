@@ -260,12 +260,29 @@ pub(crate) enum NoFactor {
     OutOfMemory { bytes: u128 },
 }
 
-/// `len` zeros, or the allocation's failure.
-fn zeros<T: Clone + Default>(len: usize) -> Result<Vec<T>, std::collections::TryReserveError> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(len)?;
-    v.resize(len, T::default());
-    Ok(v)
+/// The floating-point types whose zero is all zero bits.
+trait ZeroBits: Copy {}
+impl ZeroBits for f32 {}
+impl ZeroBits for f64 {}
+
+/// `len` zeros, or `Err` where the allocation fails. As `vec![0.0; len]`, the memory comes
+/// zeroed from the allocator (for large buffers, pages the system maps in only when they are
+/// written: a mixed-precision solver's double-precision factor costs no resident memory
+/// until it is used).
+fn zeros<T: ZeroBits>(len: usize) -> Result<Vec<T>, ()> {
+    let layout = std::alloc::Layout::array::<T>(len).map_err(|_| ())?;
+    if layout.size() == 0 {
+        return Ok(Vec::new());
+    }
+    // SAFETY: the layout has a non-zero size.
+    let ptr = unsafe { std::alloc::alloc_zeroed(layout) }.cast::<T>();
+    if ptr.is_null() {
+        return Err(());
+    }
+    // SAFETY: `ptr` was allocated by the global allocator with the layout of `[T; len]`, so
+    // with `T`'s alignment and a capacity of `len`; its `len` elements are initialised,
+    // all zero bits being `0.0` for `f32` and `f64`.
+    Ok(unsafe { Vec::from_raw_parts(ptr, len, len) })
 }
 
 /// faer takes the supernodal factorisation over the simplicial one where its flops per entry
