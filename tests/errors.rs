@@ -62,15 +62,27 @@ fn invalid_particles_are_refused_and_the_scene_is_unchanged() {
             },
         ),
     ] {
-        // The bad particle comes second in the batch: the first must not be added either.
+        // The bad particle comes second in the batch: the first (pinned, with a radius of its
+        // own) must not be added either, nor leave a trace (particles are appended as they
+        // are checked, and taken back).
+        let before = (scene.initial_state(), scene.masses().to_vec());
         let batch = [
-            Particle::new(Vec3::y()),
+            Particle::new(Vec3::y()).with_radius(0.5).pinned(),
             Particle::new(position)
                 .with_mass(mass)
                 .with_velocity(velocity),
         ];
         assert_eq!(scene.add_particles(batch), Err(expected.clone()));
         assert_eq!(scene.particle_count(), 2, "{expected}");
+        assert_eq!((scene.initial_state(), scene.masses().to_vec()), before);
+        assert_eq!(
+            scene.inverse_masses().iter().filter(|&&w| w > 0.0).count(),
+            2
+        );
+        // No particle has a radius of its own: the next one added takes the scene's.
+        let next = scene.add_particle(Particle::new(Vec3::x())).unwrap();
+        assert_eq!((next, scene.radius(next)), (2, scene.particle_radius()));
+        scene = two_particles();
     }
     let nan_mass = scene.add_particle(Particle::new(Vec3::zeros()).with_mass(Real::NAN));
     assert!(matches!(

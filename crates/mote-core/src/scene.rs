@@ -180,8 +180,9 @@ pub struct Scene {
     links: Arc<Vec<Link>>,
     /// When the springs were reordered for locality ([`Scene::order_springs`]): for each
     /// stored spring, its index as added, with [`SWAPPED`] set when its endpoints were
-    /// swapped. Empty while they are stored as added.
-    spring_ids: Vec<u32>,
+    /// swapped. Empty while they are stored as added. Shared by clones, as the particles
+    /// and springs are (a Python scene, its pickling handle and its simulations hold one).
+    spring_ids: Arc<Vec<u32>>,
     forces: Vec<Arc<dyn Force>>,
     /// Per particle: its own collision radius, if it has one (empty while none has).
     own_radius: Vec<Option<Real>>,
@@ -212,7 +213,7 @@ impl Scene {
             mass: Arc::default(),
             inv_mass: Arc::default(),
             links: Arc::default(),
-            spring_ids: Vec::new(),
+            spring_ids: Arc::default(),
             forces: Vec::new(),
             own_radius: Vec::new(),
             default_radius: 0.0,
@@ -259,6 +260,27 @@ impl Scene {
         particles: impl IntoIterator<Item = Particle>,
     ) -> Result<std::ops::Range<usize>, SceneError> {
         let start = self.x0.len();
+        let (free, had_radii) = (self.free, !self.own_radius.is_empty());
+        if let Err(e) = self.push_particles(particles.into_iter()) {
+            // All or none: only the arrays' capacities stay.
+            Arc::make_mut(&mut self.x0).truncate(start);
+            Arc::make_mut(&mut self.v0).truncate(start);
+            Arc::make_mut(&mut self.mass).truncate(start);
+            Arc::make_mut(&mut self.inv_mass).truncate(start);
+            self.own_radius.truncate(if had_radii { start } else { 0 });
+            self.free = free;
+            return Err(e);
+        }
+        Ok(start..self.x0.len())
+    }
+
+    /// Checks and appends `particles` one by one, straight into the scene's arrays (no copy of
+    /// them all is made first: the caller undoes what was appended where one is refused).
+    fn push_particles(
+        &mut self,
+        particles: impl Iterator<Item = Particle>,
+    ) -> Result<(), SceneError> {
+        let start = self.x0.len();
         let too_many = |count| SceneError::TooManyParticles {
             count,
             max: MAX_PARTICLES,
@@ -267,24 +289,27 @@ impl Scene {
             what: "particles",
             count,
         };
-        let particles = particles.into_iter();
         let hinted = particles.size_hint().0;
         if hinted > MAX_PARTICLES - start {
             return Err(too_many(start.saturating_add(hinted)));
         }
-        let mut list: Vec<Particle> = Vec::new();
-        list.try_reserve_exact(hinted)
-            .map_err(|_| out_of_memory(hinted))?;
+        let (x0, v0) = (Arc::make_mut(&mut self.x0), Arc::make_mut(&mut self.v0));
+        let (mass, inv_mass) = (
+            Arc::make_mut(&mut self.mass),
+            Arc::make_mut(&mut self.inv_mass),
+        );
+        let fits = x0.try_reserve_exact(hinted).is_ok()
+            && v0.try_reserve_exact(hinted).is_ok()
+            && mass.try_reserve_exact(hinted).is_ok()
+            && inv_mass.try_reserve_exact(hinted).is_ok();
+        if !fits {
+            return Err(out_of_memory(hinted));
+        }
         for p in particles {
-            if start + list.len() == MAX_PARTICLES {
+            let particle = x0.len();
+            if particle == MAX_PARTICLES {
                 return Err(too_many(MAX_PARTICLES + 1));
             }
-            grow(&mut list).map_err(|_| out_of_memory(list.len() + 1))?;
-            list.push(p);
-        }
-        let particles = list;
-        for (offset, p) in particles.iter().enumerate() {
-            let particle = start + offset;
             // The inverse mass must be finite too: below ~1e-308 kg it is not.
             if !(p.mass.is_finite() && p.mass > 0.0 && (1.0 / p.mass).is_finite()) {
                 return Err(SceneError::InvalidMass {
@@ -305,40 +330,32 @@ impl Scene {
                     return Err(SceneError::InvalidRadius { particle, radius });
                 }
             }
-        }
-        // Radii are kept per particle from the first one that has its own (the list stays
-        // empty until then; it may still be empty when the first particles bring theirs).
-        let radii = !self.own_radius.is_empty() || particles.iter().any(|p| p.radius.is_some());
-        let (x0, v0) = (Arc::make_mut(&mut self.x0), Arc::make_mut(&mut self.v0));
-        let (mass, inv_mass) = (
-            Arc::make_mut(&mut self.mass),
-            Arc::make_mut(&mut self.inv_mass),
-        );
-        let more = particles.len();
-        // Only the capacities change before every allocation has succeeded.
-        let radius_room = start + more - self.own_radius.len();
-        let fits = x0.try_reserve(more).is_ok()
-            && v0.try_reserve(more).is_ok()
-            && mass.try_reserve(more).is_ok()
-            && inv_mass.try_reserve(more).is_ok()
-            && (!radii || self.own_radius.try_reserve(radius_room).is_ok());
-        if !fits {
-            return Err(out_of_memory(more));
-        }
-        if radii {
-            self.own_radius.resize(start, None);
-        }
-        for p in &particles {
+            // Radii are kept per particle from the first one that has its own (the list
+            // stays empty until then).
+            let radii = !self.own_radius.is_empty() || p.radius.is_some();
+            let room = grow(x0).is_ok()
+                && grow(v0).is_ok()
+                && grow(mass).is_ok()
+                && grow(inv_mass).is_ok()
+                && (!radii
+                    || self
+                        .own_radius
+                        .try_reserve(particle + 1 - self.own_radius.len())
+                        .is_ok());
+            if !room {
+                return Err(out_of_memory(particle + 1 - start));
+            }
             x0.push(p.position);
             v0.push(p.velocity);
             mass.push(p.mass);
             inv_mass.push(if p.pinned { 0.0 } else { 1.0 / p.mass });
             if radii {
+                self.own_radius.resize(particle, None);
                 self.own_radius.push(p.radius);
             }
             self.free += usize::from(!p.pinned);
         }
-        Ok(start..self.x0.len())
+        Ok(())
     }
 
     /// Pins particle `particle` (inverse mass 0): it keeps its velocity whatever the forces.
@@ -417,17 +434,26 @@ impl Scene {
             links.push(Link::new(s.a, s.b, s.stiffness, l, s.damping));
         }
         let more = links.len();
-        let fits = (self.spring_ids.is_empty() || self.spring_ids.try_reserve(more).is_ok())
-            && Arc::make_mut(&mut self.links).try_reserve(more).is_ok();
+        let fits = (self.spring_ids.is_empty()
+            || Arc::make_mut(&mut self.spring_ids)
+                .try_reserve(more)
+                .is_ok())
+            && (self.links.is_empty() || Arc::make_mut(&mut self.links).try_reserve(more).is_ok());
         if !fits {
             return Err(out_of_memory(more));
         }
         if !self.spring_ids.is_empty() {
-            self.spring_ids
+            Arc::make_mut(&mut self.spring_ids)
                 .extend((start..start + links.len()).map(|i| i as u32));
         }
         self.dampers += links.iter().filter(|l| l.c > 0.0).count();
-        Arc::make_mut(&mut self.links).extend(links);
+        let stored = Arc::make_mut(&mut self.links);
+        if stored.is_empty() {
+            // The first springs are kept as made (no copy of them).
+            *stored = links;
+        } else {
+            stored.extend(links);
+        }
         Ok(start..self.links.len())
     }
 
@@ -634,29 +660,32 @@ impl Scene {
                 && links.iter().all(|l| l.a() < l.b())
         };
         if !sorted(&self.links) && self.links.len() < SWAPPED as usize {
-            let mut ids: Vec<u32> = if self.spring_ids.is_empty() {
-                (0..self.links.len() as u32).collect()
-            } else {
-                std::mem::take(&mut self.spring_ids)
-            };
+            let ids = std::mem::take(&mut self.spring_ids);
             let links = Arc::make_mut(&mut self.links);
-            for (link, id) in links.iter_mut().zip(&mut ids) {
-                if link.a() > link.b() {
-                    *link = link.ordered();
-                    *id ^= SWAPPED;
-                }
-            }
             // Sorted by (a, b, index): the order of a stable sort by endpoints, from an
             // unstable sort of plain keys (an indirect sort by `links[k]` reads at random).
             // The keys are distinct, so the parallel sort gives the one order on any threads.
-            let mut keys: Vec<(u64, u32)> = links
-                .par_iter()
+            // Each key carries the spring's index as added, with its swap.
+            let mut keys: Vec<(u64, u32, u32)> = links
+                .par_iter_mut()
                 .enumerate()
-                .map(|(k, l)| (((l.a() as u64) << 32) | l.b() as u64, k as u32))
+                .map(|(k, link)| {
+                    let mut id = ids.get(k).copied().unwrap_or(k as u32);
+                    if link.a() > link.b() {
+                        *link = link.ordered();
+                        id ^= SWAPPED;
+                    }
+                    let key = ((link.a() as u64) << 32) | link.b() as u64;
+                    (key, k as u32, id)
+                })
                 .collect();
+            drop(ids);
             keys.par_sort_unstable();
-            *links = keys.par_iter().map(|&(_, k)| links[k as usize]).collect();
-            self.spring_ids = keys.par_iter().map(|&(_, k)| ids[k as usize]).collect();
+            *links = keys
+                .par_iter()
+                .map(|&(_, k, _)| links[k as usize])
+                .collect();
+            self.spring_ids = Arc::new(keys.par_iter().map(|&(_, _, id)| id).collect());
         }
         // Arrays shared with another scene are left as they are.
         fn shrink<T: Clone>(v: &mut Arc<Vec<T>>) {

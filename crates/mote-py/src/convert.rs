@@ -7,18 +7,24 @@ use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// A contiguous float64 copy of `obj` with its shape.
-pub fn floats(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Real>, Vec<usize>)> {
+/// `obj` as a float64 array: `obj` itself where it is one (no copy is made to read it),
+/// otherwise numpy's conversion.
+fn float_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyArrayDyn<Real>>> {
     let py = obj.py();
     let numpy = py.import("numpy")?;
     let kwargs = PyDict::new(py);
     kwargs.set_item("dtype", numpy.getattr("float64")?)?;
     let array = numpy
-        .call_method("array", (obj,), Some(&kwargs))
+        .call_method("asarray", (obj,), Some(&kwargs))
         .map_err(|e| input(format!("{name}: cannot be read as float64 numbers ({e})")))?;
-    let array = array
-        .cast::<PyArrayDyn<Real>>()
-        .map_err(|_| input(format!("{name}: not a numeric array")))?;
+    array
+        .cast_into::<PyArrayDyn<Real>>()
+        .map_err(|_| input(format!("{name}: not a numeric array")))
+}
+
+/// A float64 copy of `obj`'s values in row-major order, with its shape.
+pub fn floats(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Real>, Vec<usize>)> {
+    let array = float_array(obj, name)?;
     let shape = array.shape().to_vec();
     let data = array.readonly().as_array().iter().copied().collect();
     Ok((data, shape))
@@ -33,11 +39,19 @@ pub fn input(message: String) -> PyErr {
     Python::attach(|py| crate::errors::input(py, message))
 }
 
-/// An `(N, 3)` array (or one 3-vector, giving N = 1 when `allow_single`).
+/// An `(N, 3)` array (or an empty one), read into vectors with no other copy.
 pub fn vectors(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Vec3>> {
-    let (data, shape) = floats(obj, name)?;
+    let array = float_array(obj, name)?;
+    let shape = array.shape().to_vec();
     match shape.as_slice() {
-        [_, 3] => Ok(data.chunks_exact(3).map(Vec3::from_column_slice).collect()),
+        [_, 3] => {
+            let view = array.readonly();
+            let rows = view.as_array();
+            Ok(rows
+                .outer_iter()
+                .map(|r| Vec3::new(r[0], r[1], r[2]))
+                .collect())
+        }
         [0] => Ok(Vec::new()),
         _ => Err(shape_mismatch(name, "(N, 3)", &shape)),
     }

@@ -28,6 +28,15 @@ pub struct PyScene {
 }
 
 impl PyScene {
+    /// Whether calls are recorded (after the scene's first Python force, which pickles by
+    /// the calls that rebuild it): before, a call's arguments need not be copied for
+    /// [`Self::record`].
+    fn recording(&self, py: Python<'_>) -> bool {
+        !self.ops.bind(py).is_empty()
+    }
+
+    /// Appends a call to the record, where calls are recorded (and always the first
+    /// Python force, which starts the record).
     fn record(
         &self,
         py: Python<'_>,
@@ -297,9 +306,9 @@ impl PyScene {
                             &[v.len(), 3],
                         ));
                     }
-                    v
+                    Some(v)
                 }
-                None => vec![Vec3::zeros(); n],
+                None => None,
             };
             let m = match masses {
                 Some(m) => convert::per_item(m, "masses", n)?,
@@ -314,7 +323,8 @@ impl PyScene {
                 None => vec![false; n],
             };
             let particles = (0..n).map(|i| {
-                let mut p = Particle::new(x[i]).with_velocity(v[i]).with_mass(m[i]);
+                let velocity = v.as_ref().map_or(Vec3::zeros(), |v| v[i]);
+                let mut p = Particle::new(x[i]).with_velocity(velocity).with_mass(m[i]);
                 if pins[i] {
                     p = p.pinned();
                 }
@@ -327,19 +337,22 @@ impl PyScene {
                 .inner
                 .add_particles(particles)
                 .map_err(|e| errors::scene(py, e))?;
-            let kwargs = PyDict::new(py);
-            kwargs.set_item("velocities", vectors_to_numpy(py, &v)?)?;
-            kwargs.set_item("masses", PyArray1::from_vec(py, m))?;
-            if let Some(r) = r {
-                kwargs.set_item("radii", PyArray1::from_vec(py, r))?;
+            if self.recording(py) {
+                let kwargs = PyDict::new(py);
+                let v = v.unwrap_or_else(|| vec![Vec3::zeros(); n]);
+                kwargs.set_item("velocities", vectors_to_numpy(py, &v)?)?;
+                kwargs.set_item("masses", PyArray1::from_vec(py, m))?;
+                if let Some(r) = r {
+                    kwargs.set_item("radii", PyArray1::from_vec(py, r))?;
+                }
+                kwargs.set_item("pinned", PyArray1::from_vec(py, pins))?;
+                self.record(
+                    py,
+                    "add_particles",
+                    (vectors_to_numpy(py, &x)?,).into_pyobject(py)?,
+                    Some(kwargs),
+                )?;
             }
-            kwargs.set_item("pinned", PyArray1::from_vec(py, pins))?;
-            self.record(
-                py,
-                "add_particles",
-                (vectors_to_numpy(py, &x)?,).into_pyobject(py)?,
-                Some(kwargs),
-            )?;
             Ok(ids(py, range))
         })
     }
@@ -440,21 +453,23 @@ impl PyScene {
                 .inner
                 .add_springs(springs)
                 .map_err(|e| errors::scene(py, e))?;
-            // Record the rest lengths actually used, so a rebuilt scene does not depend on the
-            // positions at the time of the call.
-            let used: Vec<Real> = self
-                .inner
-                .springs()
-                .skip(range.start)
-                .map(|sp| sp.rest_length.unwrap_or(Real::NAN))
-                .collect();
-            let kwargs = PyDict::new(py);
-            kwargs.set_item("stiffness", PyArray1::from_vec(py, k))?;
-            kwargs.set_item("damping", PyArray1::from_vec(py, c))?;
-            kwargs.set_item("rest_lengths", PyArray1::from_vec(py, used))?;
-            let pairs =
-                PyArray1::from_vec(py, flat.iter().map(|&p| p as i64).collect()).reshape([s, 2])?;
-            self.record(py, "add_springs", (pairs,).into_pyobject(py)?, Some(kwargs))?;
+            if self.recording(py) {
+                // Record the rest lengths actually used, so a rebuilt scene does not depend on
+                // the positions at the time of the call.
+                let used: Vec<Real> = self
+                    .inner
+                    .springs()
+                    .skip(range.start)
+                    .map(|sp| sp.rest_length.unwrap_or(Real::NAN))
+                    .collect();
+                let kwargs = PyDict::new(py);
+                kwargs.set_item("stiffness", PyArray1::from_vec(py, k))?;
+                kwargs.set_item("damping", PyArray1::from_vec(py, c))?;
+                kwargs.set_item("rest_lengths", PyArray1::from_vec(py, used))?;
+                let pairs = PyArray1::from_vec(py, flat.iter().map(|&p| p as i64).collect())
+                    .reshape([s, 2])?;
+                self.record(py, "add_springs", (pairs,).into_pyobject(py)?, Some(kwargs))?;
+            }
             Ok(ids(py, range))
         })
     }
