@@ -215,7 +215,7 @@ pub enum StepError {
     },
     /// The step produced a non-finite value: the method is unstable at this step size.
     #[error(
-        "step {step} diverged: particles[{particle}] {quantity} is not finite (reduce dt or use an implicit integrator)"
+        "step {step} diverged: particles[{particle}] {quantity} is not finite (reduce dt, or take an implicit integrator if this one is explicit)"
     )]
     Diverged {
         /// The step that failed (1 for the first step from the initial state).
@@ -372,7 +372,7 @@ pub enum StepError {
     /// The energy grew by more than the simulation's guard factor in one step
     /// ([`crate::Simulation::set_energy_guard`]); the state is the one before the step.
     #[error(
-        "step {step} diverged: the energy grew {ratio:e} times in one step (the guard allows {factor}); reduce dt or use an implicit integrator"
+        "step {step} diverged: the energy grew {ratio:e} times in one step (the guard allows {factor}); reduce dt, or take an implicit integrator if this one is explicit"
     )]
     EnergyGrowth {
         /// The step that failed.
