@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -347,3 +348,19 @@ def test_problems_come_with_the_package():
     code = "import mote; print(mote.problems.cloth(3).particle_count)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.strip() == "9", out.stderr
+
+
+def test_making_a_large_implicit_simulation_stops_on_ctrl_c():
+    # faer's ordering and symbolic factorisation of cloth-500's Newton matrix take about 5 s
+    # here and cannot check for signals: the simulation is made on a thread that Ctrl-C
+    # abandons (before, the interrupt waited for the whole of it).
+    scene = problems.cloth(500)
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    started = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        mote.Simulation(scene, "backward_euler")
+    timer.join()
+    # Within a few signal checks (50 ms each) of the interrupt, on a loaded machine.
+    assert time.perf_counter() - started < 2.0
+    assert mote.Simulation(problems.cloth(3), "backward_euler").step(1 / 60).converged

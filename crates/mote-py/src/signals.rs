@@ -41,6 +41,45 @@ pub fn interruptible<T: Send>(
     })
 }
 
+/// Runs `work` on a thread of its own, without the GIL, and checks for signals every
+/// [`SIGNAL_INTERVAL`] while it runs: where one raises (Ctrl-C), returns its exception at once
+/// and leaves `work` to finish on its thread, its result dropped. For work that cannot check
+/// for signals itself (faer's ordering and symbolic factorisation when a simulation of a large
+/// scene is made: 8 s for an implicit cloth-700, 70 s for cloth-1500). A panic in `work` is
+/// raised again on the caller's thread.
+pub fn abandonable<T: Send + 'static>(
+    py: Python<'_>,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> PyResult<T> {
+    use std::sync::mpsc::{RecvTimeoutError, channel};
+    let (sender, receiver) = channel();
+    std::thread::Builder::new()
+        .name("mote-prepare".into())
+        .spawn(move || {
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(work));
+            // The receiver is gone where the caller was interrupted: nothing to hand over.
+            let _ = sender.send(result);
+        })
+        .map_err(|e| {
+            pyo3::exceptions::PyRuntimeError::new_err(format!("cannot start a thread: {e}"))
+        })?;
+    let mut receiver = receiver;
+    loop {
+        // (The receiver goes into the GIL-free wait and comes back: it is not `Sync`.)
+        let (received, back) =
+            py.detach(move || (receiver.recv_timeout(SIGNAL_INTERVAL), receiver));
+        receiver = back;
+        match received {
+            Ok(Ok(result)) => return Ok(result),
+            Ok(Err(panic)) => std::panic::resume_unwind(panic),
+            Err(RecvTimeoutError::Timeout) => py.check_signals()?,
+            Err(RecvTimeoutError::Disconnected) => {
+                unreachable!("the work's thread sends before it ends")
+            }
+        }
+    }
+}
+
 /// The engine's check for a long step (see `mote_core::interrupt`): every [`SIGNAL_INTERVAL`]
 /// it takes the GIL and says no if a signal raised (Ctrl-C), so that a Newton solve of many
 /// seconds stops within one iteration of being asked. Runs on the thread it is installed on.

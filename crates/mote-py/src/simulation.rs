@@ -13,6 +13,11 @@ use crate::integrators;
 use crate::scene::PyScene;
 use crate::signals::{self, SIGNAL_INTERVAL};
 
+/// Particles from which a simulation is made on a thread of its own that Ctrl-C can abandon
+/// ([`signals::abandonable`]): from where making it can take seconds (an implicit method's
+/// symbolic factorisation, a renumbering; `Simulation` renumbers from 10,000 particles).
+const ABANDONABLE_FROM: usize = 10_000;
+
 /// The work of one or more steps: the engine's counters and timings [s].
 #[pyclass(name = "StepStats", module = "mote", frozen)]
 #[derive(Clone)]
@@ -367,8 +372,15 @@ impl PySimulation {
             let scene = scene.borrow();
             let ops = scene.pickle_ops(py)?.unbind();
             let inner = scene.inner.clone();
-            // Preparing an implicit method builds its sparsity pattern and symbolic factorisation.
-            let mut sim = py.detach(|| Simulation::with_boxed(inner, spec.build()));
+            // Preparing an implicit method builds its sparsity pattern and symbolic
+            // factorisation, and a large scene may be renumbered: seconds to minutes for large
+            // scenes, which Ctrl-C stops.
+            let integrator = spec.build();
+            let mut sim = if inner.particle_count() >= ABANDONABLE_FROM {
+                signals::abandonable(py, move || Simulation::with_boxed(inner, integrator))?
+            } else {
+                py.detach(|| Simulation::with_boxed(inner, integrator))
+            };
             sim.set_stability_check(match stability {
                 "refuse" => mote_core::StabilityCheck::Refuse,
                 "warn" => mote_core::StabilityCheck::Collect,
