@@ -169,3 +169,56 @@ fn spring_force_is_hooke_per_unit_strain_with_equal_and_opposite_ends() {
     );
     assert_eq!(v[1], -v[0]);
 }
+
+/// The springs are stored sorted by their endpoints for the sweep (`Scene::order_springs`, which
+/// every `Simulation` does), but a scene lists them as they were added, endpoints as given,
+/// before and after, also when more are added to an ordered scene and it is ordered again.
+#[test]
+fn ordered_springs_are_listed_as_added() {
+    let mut scene = Scene::new();
+    let positions = (0..6).map(|i| Vec3::new(i as Real * 0.1, (i * i) as Real * 0.01, 0.0));
+    scene
+        .add_particles(positions.map(|x| Particle::new(x).with_mass(0.1)))
+        .unwrap();
+    let spring = |a, b, k: Real| Spring::new(a, b, k).with_damping(0.01 * k);
+    let first = [
+        spring(4, 1, 1.0),
+        spring(0, 5, 2.0),
+        spring(3, 2, 3.0),
+        spring(1, 0, 4.0),
+    ];
+    let more = [spring(5, 2, 5.0), spring(0, 1, 6.0), spring(2, 4, 7.0)];
+    scene.add_springs(first).unwrap();
+    let unordered = scene.clone();
+    let listed = |scene: &Scene| -> Vec<(usize, usize, Real)> {
+        scene.springs().map(|s| (s.a, s.b, s.stiffness)).collect()
+    };
+    // (The stiffness comes back through the stored `k/l`, to its last bit: compare with the
+    // scene as added.)
+    let pairs = |springs: &[Spring]| -> Vec<(usize, usize)> {
+        springs.iter().map(|s| (s.a, s.b)).collect()
+    };
+    scene.order_springs();
+    assert_eq!(listed(&scene), listed(&unordered));
+    assert_eq!(
+        listed(&scene)
+            .iter()
+            .map(|&(a, b, _)| (a, b))
+            .collect::<Vec<_>>(),
+        pairs(&first)
+    );
+    scene.add_springs(more).unwrap();
+    scene.order_springs();
+    let mut plain = unordered;
+    plain.add_springs(more).unwrap();
+    assert_eq!(listed(&scene), listed(&plain));
+    assert_eq!(listed(&scene).len(), first.len() + more.len());
+    // Ordered twice (before and after the second springs) or once (by the simulation), the
+    // springs are stored alike: the same steps, bit for bit.
+    let step = |scene: Scene| {
+        let mut sim = Simulation::new(scene, SymplecticEuler::new());
+        sim.advance(1e-3, 50).unwrap();
+        sim.state().positions().to_vec()
+    };
+    assert_eq!(step(scene), step(plain));
+}
