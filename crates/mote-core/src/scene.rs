@@ -262,11 +262,14 @@ impl Scene {
         let start = self.x0.len();
         let (free, had_radii) = (self.free, !self.own_radius.is_empty());
         if let Err(e) = self.push_particles(particles.into_iter()) {
-            // All or none: only the arrays' capacities stay.
-            Arc::make_mut(&mut self.x0).truncate(start);
-            Arc::make_mut(&mut self.v0).truncate(start);
-            Arc::make_mut(&mut self.mass).truncate(start);
-            Arc::make_mut(&mut self.inv_mass).truncate(start);
+            // All or none: only the arrays' capacities stay. (Where nothing was appended the
+            // arrays may still be shared, and are left so.)
+            if self.x0.len() > start {
+                Arc::make_mut(&mut self.x0).truncate(start);
+                Arc::make_mut(&mut self.v0).truncate(start);
+                Arc::make_mut(&mut self.mass).truncate(start);
+                Arc::make_mut(&mut self.inv_mass).truncate(start);
+            }
             self.own_radius.truncate(if had_radii { start } else { 0 });
             self.free = free;
             return Err(e);
