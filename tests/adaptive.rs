@@ -427,3 +427,27 @@ fn the_implicit_stages_share_one_factorisation_per_attempt() {
         }
     }
 }
+
+/// A scene in units far from its tolerances: a particle falling at 1e150 m/s^2. Hairer's
+/// starting step squared `a / atol` (1e156) and took its overflow for an infinite derivative:
+/// the step size "fell to 0 s". Every method lands on the free fall (exact for the polynomial,
+/// to rounding).
+#[test]
+fn the_starting_step_survives_values_whose_squares_overflow() {
+    let g = -1e150;
+    let mut scene = mote::Scene::new();
+    scene.set_gravity(Vec3::new(0.0, g, 0.0)).unwrap();
+    scene
+        .add_particle(mote::Particle::new(Vec3::zeros()))
+        .unwrap();
+    for integrator in [
+        Box::new(Tsit5::default()) as Box<dyn Integrator>,
+        Box::new(Dop853::default()),
+    ] {
+        let mut sim = Simulation::with_boxed(scene.clone(), integrator);
+        sim.advance(1e-3, 2).unwrap();
+        let y = sim.state().positions()[0].y;
+        // Rounding of a few thousand operations on numbers of this size.
+        assert!((y - 0.5 * g * 4e-6).abs() <= 1e-12 * y.abs(), "{y}");
+    }
+}

@@ -641,20 +641,20 @@ impl<S: Scheme> Driver<S> {
         let (x0, v0, t0) = (self.cur.positions(), self.cur.velocities(), self.cur.time());
         accelerations(scene, (t0, x0, v0), &mut self.a0, step, stats)?;
         let a0 = &self.a0;
-        let mut norms = Rms::default();
-        for i in (0..x0.len()).filter(|&i| w[i] > 0.0) {
-            for c in 0..3 {
-                let (sx, sv) = (
-                    tol.scale(x0[i][c], 0.0, false),
-                    tol.scale(v0[i][c], 0.0, true),
-                );
-                norms.add(
-                    &[x0[i][c] / sx, v0[i][c] / sv],
-                    &[v0[i][c] / sx, a0[i][c] / sv],
-                );
+        let (d0, d1) = Rms::of(|norms| {
+            for i in (0..x0.len()).filter(|&i| w[i] > 0.0) {
+                for c in 0..3 {
+                    let (sx, sv) = (
+                        tol.scale(x0[i][c], 0.0, false),
+                        tol.scale(v0[i][c], 0.0, true),
+                    );
+                    norms.add(
+                        &[x0[i][c] / sx, v0[i][c] / sv],
+                        &[v0[i][c] / sx, a0[i][c] / sv],
+                    );
+                }
             }
-        }
-        let (d0, d1) = norms.finish();
+        });
         let h0 = if d0 < 1e-5 || d1 < 1e-5 {
             1e-6
         } else {
@@ -667,20 +667,21 @@ impl<S: Scheme> Driver<S> {
         }
         let (x1, v1) = (&self.x1, &self.v1);
         accelerations(scene, (t0 + h0, x1, v1), &mut self.a1, step, stats)?;
-        let mut change = Rms::default();
-        for i in (0..x0.len()).filter(|&i| w[i] > 0.0) {
-            let a1 = self.a1[i];
-            for c in 0..3 {
-                let (sx, sv) = (
-                    tol.scale(x0[i][c], 0.0, false),
-                    tol.scale(v0[i][c], 0.0, true),
-                );
-                let dx = (self.v1[i][c] - v0[i][c]) / sx;
-                let dv = (a1[c] - a0[i][c]) / sv;
-                change.add(&[dx, dv], &[0.0, 0.0]);
+        let (v1, a1) = (&self.v1, &self.a1);
+        let d2 = Rms::of(|change| {
+            for i in (0..x0.len()).filter(|&i| w[i] > 0.0) {
+                for c in 0..3 {
+                    let (sx, sv) = (
+                        tol.scale(x0[i][c], 0.0, false),
+                        tol.scale(v0[i][c], 0.0, true),
+                    );
+                    let dx = (v1[i][c] - v0[i][c]) / sx;
+                    let dv = (a1[i][c] - a0[i][c]) / sv;
+                    change.add(&[dx, dv], &[0.0, 0.0]);
+                }
             }
-        }
-        let d2 = change.finish().0 / h0;
+        })
+        .0 / h0;
         let h1 = if d1.max(d2) <= 1e-15 {
             (h0 * 1e-3).max(1e-6)
         } else {
@@ -717,18 +718,48 @@ pub(crate) fn accelerations(
     Ok(())
 }
 
-/// Two RMS norms accumulated together.
-#[derive(Default)]
+/// Two RMS norms accumulated together, of values divided by `scale` (1 unless the squares
+/// overflowed: see [`Rms::of`]).
 struct Rms {
     a: Real,
     b: Real,
     n: usize,
+    scale: Real,
+    /// The largest magnitude added.
+    largest: Real,
 }
 
 impl Rms {
+    fn new(scale: Real) -> Self {
+        Rms {
+            a: 0.0,
+            b: 0.0,
+            n: 0,
+            scale,
+            largest: 0.0,
+        }
+    }
+    /// The two norms of the values `fill` adds; where their squares overflow (values above
+    /// about 1e154, a scene in units far from its tolerances), of the values divided by the
+    /// largest, scaled back (otherwise the same bits: a division by 1 is exact).
+    fn of(mut fill: impl FnMut(&mut Rms)) -> (Real, Real) {
+        let mut plain = Rms::new(1.0);
+        fill(&mut plain);
+        let (a, b) = plain.finish();
+        if (a.is_finite() && b.is_finite()) || !(plain.largest.is_finite() && plain.largest > 0.0) {
+            return (a, b);
+        }
+        let mut scaled = Rms::new(plain.largest);
+        fill(&mut scaled);
+        scaled.finish()
+    }
     fn add(&mut self, a: &[Real], b: &[Real]) {
-        self.a += a.iter().map(|x| x * x).sum::<Real>();
-        self.b += b.iter().map(|x| x * x).sum::<Real>();
+        let scale = self.scale;
+        for x in a.iter().chain(b) {
+            self.largest = self.largest.max(x.abs());
+        }
+        self.a += a.iter().map(|x| (x / scale) * (x / scale)).sum::<Real>();
+        self.b += b.iter().map(|x| (x / scale) * (x / scale)).sum::<Real>();
         self.n += a.len();
     }
     fn finish(&self) -> (Real, Real) {
@@ -736,7 +767,10 @@ impl Rms {
             return (0.0, 0.0);
         }
         let n = self.n as Real;
-        ((self.a / n).sqrt(), (self.b / n).sqrt())
+        (
+            (self.a / n).sqrt() * self.scale,
+            (self.b / n).sqrt() * self.scale,
+        )
     }
 }
 
